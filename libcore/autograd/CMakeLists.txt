@@ -1,0 +1,23 @@
+# autograd: tensors, reverse-mode autodiff and the differentiable ops the policies train with.
+add_library(histpol_autograd
+  storage.cpp
+  tensor.cpp
+  parallel.cpp
+  variable.cpp
+  ops_elementwise.cpp
+  ops_reduce.cpp
+  ops_matmul.cpp
+  ops_norm.cpp
+  ops_shape.cpp
+  ops_index.cpp
+  ops_conv.cpp
+  ops_misc.cpp
+  ops_attention.cpp
+  ops_loss.cpp
+  gradcheck.cpp
+)
+target_include_directories(histpol_autograd PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(histpol_autograd PUBLIC histpol_base Eigen3::Eigen OpenMP::OpenMP_CXX)
+# Release builds of the whole engine use -O3; -ffast-math is avoided on purpose (NaN handling
+# and reduction order must match the float64 gradient checks).
+target_compile_options(histpol_autograd PRIVATE $<$<CONFIG:Release>:-O3>)

@@ -1,0 +1,244 @@
+// Convolution and pooling. conv2d lowers the whole batch to one im2col matrix with one row per
+// output pixel, so forward and both weight/input gradients are each a single large GEMM rather
+// than N small ones. conv1d and max_pool1d are the 2-d kernels with a height of 1.
+#include <limits>
+
+#include "libcore/autograd/ops.hpp"
+#include "libcore/autograd/parallel.hpp"
+
+namespace histpol::ag {
+namespace {
+
+struct Geometry {
+  int64_t N, C, H, W, KH, KW, SH, SW, PH, PW, OH, OW;
+};
+
+Geometry make_geometry(const Shape& x, int64_t kh, int64_t kw, int64_t sh, int64_t sw,
+                       int64_t ph, int64_t pw, const char* op) {
+  if (x.size() != 4) throw Error(std::string(op) + ": expected a 4-d [N, C, H, W] input");
+  if (sh <= 0 || sw <= 0 || ph < 0 || pw < 0) throw Error(std::string(op) + ": bad stride/padding");
+  Geometry g{x[0], x[1], x[2], x[3], kh, kw, sh, sw, ph, pw, 0, 0};
+  g.OH = (g.H + 2 * ph - kh) / sh + 1;
+  g.OW = (g.W + 2 * pw - kw) / sw + 1;
+  if (g.H + 2 * ph < kh || g.W + 2 * pw < kw || g.OH <= 0 || g.OW <= 0) {
+    throw Error(std::string(op) + ": kernel larger than the padded input " + shape_str(x));
+  }
+  return g;
+}
+
+// col[(n, oh, ow), (c, kh, kw)] = x[n, c, oh*s - p + kh, ow*s - p + kw] (0 outside).
+template <class T>
+void im2col(const Geometry& g, const T* x, T* col) {
+  const int64_t ckk = g.C * g.KH * g.KW;
+  parallel_for(g.N * g.OH, 1, [&](int64_t b, int64_t e) {
+    for (int64_t r = b; r < e; ++r) {
+      const int64_t n = r / g.OH, oh = r % g.OH;
+      for (int64_t ow = 0; ow < g.OW; ++ow) {
+        T* row = col + ((n * g.OH + oh) * g.OW + ow) * ckk;
+        for (int64_t c = 0; c < g.C; ++c) {
+          for (int64_t i = 0; i < g.KH; ++i) {
+            const int64_t h = oh * g.SH - g.PH + i;
+            for (int64_t j = 0; j < g.KW; ++j) {
+              const int64_t w = ow * g.SW - g.PW + j;
+              const bool inside = h >= 0 && h < g.H && w >= 0 && w < g.W;
+              *row++ = inside ? x[((n * g.C + c) * g.H + h) * g.W + w] : T(0);
+            }
+          }
+        }
+      }
+    }
+  });
+}
+
+// The adjoint of im2col: adds every column entry back onto its input pixel. Samples are
+// disjoint, so splitting by sample is race-free.
+template <class T>
+void col2im(const Geometry& g, const T* col, T* dx) {
+  const int64_t ckk = g.C * g.KH * g.KW;
+  parallel_for(g.N, 1, [&](int64_t b, int64_t e) {
+    for (int64_t n = b; n < e; ++n) {
+      for (int64_t oh = 0; oh < g.OH; ++oh) {
+        for (int64_t ow = 0; ow < g.OW; ++ow) {
+          const T* row = col + ((n * g.OH + oh) * g.OW + ow) * ckk;
+          for (int64_t c = 0; c < g.C; ++c) {
+            for (int64_t i = 0; i < g.KH; ++i) {
+              const int64_t h = oh * g.SH - g.PH + i;
+              for (int64_t j = 0; j < g.KW; ++j, ++row) {
+                const int64_t w = ow * g.SW - g.PW + j;
+                if (h >= 0 && h < g.H && w >= 0 && w < g.W) {
+                  dx[((n * g.C + c) * g.H + h) * g.W + w] += *row;
+                }
+              }
+            }
+          }
+        }
+      }
+    }
+  });
+}
+
+Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, int64_t sw,
+                int64_t ph, int64_t pw) {
+  if (weight.ndim() != 4 || x.ndim() != 4 || weight.size(1) != x.size(1)) {
+    throw Error("conv: input " + shape_str(x.shape()) + " does not match weight " +
+                shape_str(weight.shape()) + " ([out, in, kh, kw])");
+  }
+  const Geometry g = make_geometry(x.shape(), weight.size(2), weight.size(3), sh, sw, ph, pw,
+                                   "conv");
+  const int64_t O = weight.size(0), ckk = g.C * g.KH * g.KW, P = g.OH * g.OW;
+  const bool has_bias = bias.defined();
+  if (has_bias && (bias.ndim() != 1 || bias.size(0) != O)) throw Error("conv: bias size mismatch");
+  return dispatch_float(x.dtype(), [&]<class T>() {
+    Tensor col = Tensor::empty({g.N * P, ckk}, x.dtype());
+    im2col(g, x.data().data<T>(), col.data<T>());
+    Tensor rows = Tensor::empty({g.N * P, O}, x.dtype());  // [pixel, out channel]
+    gemm<T>(false, true, g.N * P, O, ckk, col.data<T>(), weight.data().data<T>(),
+            rows.data<T>(), false);
+    Tensor out = Tensor::empty({g.N, O, g.OH, g.OW}, x.dtype());
+    const T* pr = rows.data<T>();
+    const T* pb = has_bias ? bias.data().data<T>() : nullptr;
+    T* po = out.data<T>();
+    parallel_for(g.N * O, 1, [&](int64_t b, int64_t e) {
+      for (int64_t no = b; no < e; ++no) {
+        const int64_t n = no / O, o = no % O;
+        const T add = pb ? pb[o] : T(0);
+        for (int64_t p = 0; p < P; ++p) po[no * P + p] = pr[(n * P + p) * O + o] + add;
+      }
+    });
+    Tensor keep_col = weight.requires_grad() ? col : Tensor();
+    Tensor keep_w = x.requires_grad() ? weight.data() : Tensor();
+    const Var& b_or_x = has_bias ? bias : x;
+    return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape()](const Tensor& gout,
+                                                                         GradNode& n) {
+      // Back to [pixel, out channel] layout, the GEMM-friendly one.
+      Tensor grow = Tensor::empty({g.N * P, O}, gout.dtype());
+      const T* pg = gout.data<T>();
+      T* pgr = grow.data<T>();
+      parallel_for(g.N * P, 64, [&](int64_t b, int64_t e) {
+        for (int64_t np = b; np < e; ++np) {
+          const int64_t s = np / P, p = np % P;
+          for (int64_t o = 0; o < O; ++o) pgr[np * O + o] = pg[(s * O + o) * P + p];
+        }
+      });
+      write_grad<T>(n, 1, sw, [&](T* dw, bool acc) {  // dW = G^T col
+        gemm<T>(true, false, O, ckk, g.N * P, pgr, keep_col.data<T>(), dw, acc);
+      });
+      if (has_bias) {
+        write_grad<T>(n, 2, Shape{O}, [&](T* db, bool acc) {
+          for (int64_t o = 0; o < O; ++o) {
+            T s = 0;
+            for (int64_t np = 0; np < g.N * P; ++np) s += pgr[np * O + o];
+            db[o] = acc ? db[o] + s : s;
+          }
+        });
+      }
+      if (n.needs(0)) {
+        Tensor dcol = Tensor::empty({g.N * P, ckk}, gout.dtype());
+        gemm<T>(false, false, g.N * P, ckk, O, pgr, keep_w.data<T>(), dcol.data<T>(), false);
+        Tensor dx = Tensor::zeros({g.N, g.C, g.H, g.W}, gout.dtype());
+        col2im(g, dcol.data<T>(), dx.data<T>());
+        n.add_grad(0, dx);
+      }
+    });
+  });
+}
+
+Var pool2d(const Var& x, int64_t kh, int64_t kw, int64_t sh, int64_t sw, int64_t ph, int64_t pw,
+           bool is_max) {
+  const Geometry g = make_geometry(x.shape(), kh, kw, sh, sw, ph, pw, "pool");
+  if (ph * 2 > kh || pw * 2 > kw) throw Error("pool: padding must be at most half the kernel");
+  const int64_t planes = g.N * g.C, P = g.OH * g.OW;
+  return dispatch_float(x.dtype(), [&]<class T>() {
+    Tensor out = Tensor::empty({g.N, g.C, g.OH, g.OW}, x.dtype());
+    Tensor arg = is_max ? Tensor::empty({planes * P}, DType::kI64) : Tensor();
+    const T* px = x.data().data<T>();
+    T* po = out.data<T>();
+    int64_t* pa = is_max ? arg.data<int64_t>() : nullptr;
+    parallel_for(planes, 1, [&](int64_t b, int64_t e) {
+      for (int64_t pl = b; pl < e; ++pl) {
+        const T* plane = px + pl * g.H * g.W;
+        for (int64_t oh = 0; oh < g.OH; ++oh) {
+          for (int64_t ow = 0; ow < g.OW; ++ow) {
+            T best = -std::numeric_limits<T>::infinity(), s = 0;
+            int64_t at = -1;
+            for (int64_t i = 0; i < kh; ++i) {
+              const int64_t h = oh * sh - ph + i;
+              if (h < 0 || h >= g.H) continue;
+              for (int64_t j = 0; j < kw; ++j) {
+                const int64_t w = ow * sw - pw + j;
+                if (w < 0 || w >= g.W) continue;
+                const T v = plane[h * g.W + w];
+                s += v;
+                if (v > best) best = v, at = h * g.W + w;
+              }
+            }
+            const int64_t o = pl * P + oh * g.OW + ow;
+            // Average pooling counts padding, as torch's count_include_pad=True default.
+            po[o] = is_max ? best : s / static_cast<T>(kh * kw);
+            if (is_max) pa[o] = at;
+          }
+        }
+      }
+    });
+    return Var::make(out, {&x}, [=](const Tensor& gout, GradNode& n) {
+      Tensor dx = Tensor::zeros({g.N, g.C, g.H, g.W}, gout.dtype());
+      const T* pg = gout.data<T>();
+      T* pd = dx.data<T>();
+      parallel_for(planes, 1, [&](int64_t b, int64_t e) {
+        for (int64_t pl = b; pl < e; ++pl) {
+          T* plane = pd + pl * g.H * g.W;
+          for (int64_t p = 0; p < P; ++p) {
+            const int64_t o = pl * P + p;
+            if (is_max) {
+              plane[arg.data<int64_t>()[o]] += pg[o];
+              continue;
+            }
+            const int64_t oh = p / g.OW, ow = p % g.OW;
+            const T share = pg[o] / static_cast<T>(kh * kw);
+            for (int64_t i = 0; i < kh; ++i) {
+              const int64_t h = oh * sh - ph + i;
+              if (h < 0 || h >= g.H) continue;
+              for (int64_t j = 0; j < kw; ++j) {
+                const int64_t w = ow * sw - pw + j;
+                if (w >= 0 && w < g.W) plane[h * g.W + w] += share;
+              }
+            }
+          }
+        }
+      });
+      n.add_grad(0, dx);
+    });
+  });
+}
+
+}  // namespace
+
+Var conv2d(const Var& x, const Var& weight, const Var& bias, int64_t stride, int64_t padding) {
+  return conv2d_impl(x, weight, bias, stride, stride, padding, padding);
+}
+
+Var conv1d(const Var& x, const Var& weight, const Var& bias, int64_t stride, int64_t padding) {
+  if (x.ndim() != 3 || weight.ndim() != 3) throw Error("conv1d: expected [N, C, L] and [O, C, K]");
+  Var y = conv2d_impl(unsqueeze(x, 2), unsqueeze(weight, 2), bias, 1, stride, 0, padding);
+  return squeeze(y, 2);
+}
+
+Var max_pool2d(const Var& x, int64_t kernel, int64_t stride, int64_t padding) {
+  return pool2d(x, kernel, kernel, stride, stride, padding, padding, true);
+}
+
+Var avg_pool2d(const Var& x, int64_t kernel, int64_t stride, int64_t padding) {
+  return pool2d(x, kernel, kernel, stride, stride, padding, padding, false);
+}
+
+Var max_pool1d(const Var& x, int64_t kernel, int64_t stride, int64_t padding) {
+  if (x.ndim() != 3) throw Error("max_pool1d: expected [N, C, L]");
+  return squeeze(pool2d(unsqueeze(x, 2), 1, kernel, 1, stride, 0, padding, true), 2);
+}
+
+Var global_avg_pool(const Var& x) {
+  if (x.ndim() < 3) throw Error("global_avg_pool: expected [N, C, *]");
+  return mean(reshape(x, {x.size(0), x.size(1), -1}), 2);
+}
+
+}  // namespace histpol::ag

@@ -1,0 +1,27 @@
+// Threading for the engine: one thread count (default 2) drives both Eigen's GEMM and the
+// element-wise loops. Work is split statically, so results depend only on the thread count,
+// never on scheduling: a fixed seed and thread count give bit-identical runs.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+
+namespace histpol::ag {
+
+// Below this many elements a loop runs on one thread; forking costs more than it saves.
+constexpr int64_t kElementwiseGrain = 32768;
+
+void set_num_threads(int threads);
+int num_threads();
+
+// Calls body(begin, end) on contiguous, statically assigned chunks of [0, n). Runs inline when
+// n < grain, when one thread is configured, or when already inside a parallel region.
+void parallel_for(int64_t n, int64_t grain, const std::function<void(int64_t, int64_t)>& body);
+
+// C[m,n] (+)= op(A) * op(B), all row-major and contiguous. op(A) is m x k: A is stored m x k, or
+// k x m when trans_a. op(B) is k x n: B is stored k x n, or n x k when trans_b.
+template <class T>
+void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a, const T* b,
+          T* c, bool accumulate);
+
+}  // namespace histpol::ag

@@ -1,0 +1,3 @@
+histpol_add_test(NAME autograd_test
+  SOURCES tensor_test.cpp variable_test.cpp ops_gradcheck_test.cpp ops_forward_test.cpp
+  LIBS histpol_autograd TIMEOUT 120)

@@ -1,0 +1,96 @@
+// Forward values of ops against hand-computed results, masks, and determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "libcore/autograd/parallel.hpp"
+#include "test_util.hpp"
+
+namespace histpol::ag {
+namespace {
+
+using testing::random_tensor;
+
+TEST(OpsForward, GeluMatchesTorchValues) {
+  Var x(Tensor::from_values({3}, {-1.0, 0.0, 2.0}, DType::kF64));
+  const auto y = gelu(x).data().to_vector();
+  EXPECT_NEAR(y[0], -0.15865525393145707, 1e-12);  // torch.nn.functional.gelu(-1.)
+  EXPECT_NEAR(y[1], 0.0, 1e-12);
+  EXPECT_NEAR(y[2], 1.9544997361036416, 1e-12);
+}
+
+TEST(OpsForward, CrossEntropyMatchesHandComputation) {
+  Var logits(Tensor::from_values({2, 3}, {1, 2, 3, 0, 0, 0}, DType::kF64));
+  Tensor target = Tensor::from_indices({2}, {2, 1});
+  const double l0 = std::log(std::exp(1) + std::exp(2) + std::exp(3)) - 3;
+  const double l1 = std::log(3.0);
+  EXPECT_NEAR(cross_entropy(logits, target).item(), (l0 + l1) / 2, 1e-12);
+}
+
+TEST(OpsForward, Conv2dMatchesDirectSum) {
+  Tensor x = random_tensor({1, 2, 4, 4}, 1), w = random_tensor({1, 2, 3, 3}, 2);
+  Var y = conv2d(Var(x), Var(w), Var(), 1, 1);
+  ASSERT_EQ(y.shape(), (Shape{1, 1, 4, 4}));
+  // Output pixel (1, 2) is an interior 3x3 window.
+  double s = 0;
+  for (int c = 0; c < 2; ++c)
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) s += x.at(c * 16 + i * 4 + (1 + j)) * w.at(c * 9 + i * 3 + j);
+  EXPECT_NEAR(y.data().at(1 * 4 + 2), s, 1e-12);
+}
+
+TEST(OpsForward, AttentionIgnoresPaddedKeysAndFutureKeys) {
+  Tensor q = random_tensor({1, 1, 3, 2}, 3), k = random_tensor({1, 1, 3, 2}, 4);
+  Tensor v = Tensor::from_values({1, 1, 3, 2}, {1, 1, 2, 2, 100, 100}, DType::kF64);
+  Tensor pad = Tensor::from_values({1, 3}, {0, 0, 1}, DType::kU8);
+  const auto o = scaled_dot_product_attention(Var(q), Var(k), Var(v), pad).data().to_vector();
+  for (double x : o) EXPECT_LT(x, 2.0 + 1e-12);  // key 2 (value 100) never contributes
+  const auto c = scaled_dot_product_attention(Var(q), Var(k), Var(v), Tensor(), true)
+                     .data().to_vector();
+  EXPECT_NEAR(c[0], 1.0, 1e-12);  // query 0 sees key 0 only
+  Tensor all = Tensor::from_values({1, 3}, {1, 1, 1}, DType::kU8);
+  for (double x : scaled_dot_product_attention(Var(q), Var(k), Var(v), all).data().to_vector())
+    EXPECT_EQ(x, 0.0);
+}
+
+TEST(OpsForward, DropoutIsSeededAndUnbiased) {
+  Var x(Tensor::full({100000}, 1.0));
+  const auto a = dropout(x, 0.25, 7).data().to_vector();
+  const auto b = dropout(x, 0.25, 7).data().to_vector();
+  EXPECT_EQ(a, b);
+  double s = 0;
+  int zeros = 0;
+  for (double v : a) s += v, zeros += v == 0;
+  EXPECT_NEAR(s / 100000, 1.0, 0.02);
+  EXPECT_NEAR(zeros / 100000.0, 0.25, 0.01);
+  EXPECT_NE(dropout(x, 0.25, 8).data().to_vector(), a);
+}
+
+TEST(OpsForward, ResultsAreBitIdenticalAcrossRunsAndThreadCounts) {
+  auto run = [] {
+    Var x(random_tensor({64, 96}, 5, -1, 1, DType::kF32), true);
+    Var w(random_tensor({128, 96}, 6, -1, 1, DType::kF32), true);
+    Var y = layer_norm(gelu(linear(x, w, Var())), Var(), Var());
+    sum(softmax(y) * y).backward();
+    return w.grad().to_vector();
+  };
+  const auto first = run();
+  EXPECT_EQ(run(), first);
+  set_num_threads(1);
+  const auto one = run();
+  set_num_threads(2);
+  EXPECT_EQ(run(), first);
+  EXPECT_EQ(one.size(), first.size());
+}
+
+TEST(OpsForward, ShapeErrorsAreReported) {
+  Var a(Tensor::zeros({2, 3})), b(Tensor::zeros({4, 5}));
+  EXPECT_THROW(matmul(a, b), Error);
+  EXPECT_THROW(add(a, b), Error);
+  EXPECT_THROW(concat({a, b}, 0), Error);
+  EXPECT_THROW(embedding(a, Tensor::from_indices({1}, {2})), Error);
+  EXPECT_THROW(cross_entropy(a, Tensor::from_indices({2}, {0, 3})), Error);
+}
+
+}  // namespace
+}  // namespace histpol::ag

@@ -1,0 +1,165 @@
+// Float64 Jacobian checks (backward vs central differences) for every differentiable op.
+#include <gtest/gtest.h>
+
+#include "test_util.hpp"
+
+namespace histpol::ag {
+namespace {
+
+using testing::leaf;
+using testing::random_tensor;
+
+Tensor u8_mask(Shape shape, const std::vector<double>& v) {
+  return Tensor::from_values(std::move(shape), v, DType::kU8);
+}
+
+TEST(OpsGradcheck, BroadcastingArithmetic) {
+  Var a = leaf({2, 3, 4}, 1), b = leaf({3, 1}, 2), c = leaf({4}, 3, 0.5, 2.0);
+  EXPECT_GRADCHECK((std::vector<Var>{a, b}), [&] { return add(a, b); });
+  EXPECT_GRADCHECK((std::vector<Var>{a, b}), [&] { return sub(b, a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a, b}), [&] { return mul(a, b); });
+  EXPECT_GRADCHECK((std::vector<Var>{a, c}), [&] { return div(a, c); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return a * 2.5 + 1.0; });
+}
+
+TEST(OpsGradcheck, UnaryMath) {
+  Var a = leaf({2, 5}, 4), p = leaf({7}, 5, 0.3, 2.0);
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return exp(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{p}), [&] { return log(p); });
+  EXPECT_GRADCHECK((std::vector<Var>{p}), [&] { return sqrt(p); });
+  EXPECT_GRADCHECK((std::vector<Var>{p}), [&] { return pow_scalar(p, 2.7); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return tanh(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return sigmoid(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return neg(a); });
+}
+
+TEST(OpsGradcheck, Activations) {
+  // Values kept away from ReLU's and abs's kink at 0, where the derivative is not defined.
+  Var a = Var(Tensor::from_values({6}, {-1.3, -0.7, -0.2, 0.25, 0.9, 1.6}, DType::kF64), true);
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return relu(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return abs(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return gelu(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return gelu(a, true); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return silu(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return mish(a); });
+}
+
+TEST(OpsGradcheck, Reductions) {
+  Var a = leaf({3, 4, 2}, 6);
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return sum(a); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return mean(a); });
+  for (int64_t d = 0; d < 3; ++d) {
+    EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return sum(a, d); });
+    EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return mean(a, d, true); });
+    EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return max(a, d); });
+  }
+}
+
+TEST(OpsGradcheck, SoftmaxAndLogSoftmaxOnEveryAxis) {
+  Var a = leaf({2, 3, 4}, 7, -2, 2);
+  for (int64_t d = 0; d < 3; ++d) {
+    EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return softmax(a, d); });
+    EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return log_softmax(a, d); });
+  }
+}
+
+TEST(OpsGradcheck, MatmulPlainBatchedAndSharedRhs) {
+  Var a = leaf({3, 4}, 8), b = leaf({4, 2}, 9);
+  EXPECT_GRADCHECK((std::vector<Var>{a, b}), [&] { return matmul(a, b); });
+  Var ba = leaf({2, 3, 3, 4}, 10), bb = leaf({2, 3, 4, 2}, 11);
+  EXPECT_GRADCHECK((std::vector<Var>{ba, bb}), [&] { return matmul(ba, bb); });
+  EXPECT_GRADCHECK((std::vector<Var>{ba, b}), [&] { return matmul(ba, b); });
+}
+
+TEST(OpsGradcheck, LinearWithAndWithoutBias) {
+  Var x = leaf({2, 3, 5}, 12), w = leaf({4, 5}, 13), b = leaf({4}, 14);
+  EXPECT_GRADCHECK((std::vector<Var>{x, w, b}), [&] { return linear(x, w, b); });
+  EXPECT_GRADCHECK((std::vector<Var>{x, w}), [&] { return linear(x, w, Var()); });
+}
+
+TEST(OpsGradcheck, LayerNormAndGroupNorm) {
+  Var x = leaf({3, 6}, 15), w = leaf({6}, 16), b = leaf({6}, 17);
+  EXPECT_GRADCHECK((std::vector<Var>{x, w, b}), [&] { return layer_norm(x, w, b); });
+  EXPECT_GRADCHECK((std::vector<Var>{x}), [&] { return layer_norm(x, Var(), Var()); });
+  Var g = leaf({2, 4, 3}, 18), gw = leaf({4}, 19), gb = leaf({4}, 20);
+  EXPECT_GRADCHECK((std::vector<Var>{g, gw, gb}), [&] { return group_norm(g, 2, gw, gb); });
+}
+
+TEST(OpsGradcheck, ShapeOps) {
+  Var a = leaf({2, 3, 4}, 21), b = leaf({2, 2, 4}, 22);
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return reshape(a, {4, -1}); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return permute(a, {2, 0, 1}); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return transpose(a, 0, 2); });
+  EXPECT_GRADCHECK((std::vector<Var>{a, b}), [&] { return concat({a, b, a}, 1); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return stack({a, a * 2.0}, 1); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return slice(a, 2, 1, 4, 2); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return slice(a, 1, -2, 3); });
+  Var s = leaf({3, 1}, 23);
+  EXPECT_GRADCHECK((std::vector<Var>{s}), [&] { return expand(s, {2, 3, 4}); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return flatten(a, 1); });
+}
+
+TEST(OpsGradcheck, IndexingOps) {
+  Var a = leaf({3, 4}, 24);
+  Tensor idx = Tensor::from_indices({2, 4}, {0, 2, 1, 2, 2, 0, 0, 1});
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return gather(a, 0, idx); });
+  Tensor idx1 = Tensor::from_indices({3, 2}, {3, 0, 1, 1, 2, 3});
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return gather(a, 1, idx1); });
+  Tensor sel = Tensor::from_indices({4}, {2, 0, 2, 1});
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return index_select(a, 0, sel); });
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return index_select(a, 1, sel); });
+  Tensor mask = u8_mask({1, 4}, {1, 0, 0, 1});
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return masked_fill(a, mask, -3.0); });
+}
+
+TEST(OpsGradcheck, Conv2dWithStrideAndPadding) {
+  Var x = leaf({2, 2, 5, 4}, 25), w = leaf({3, 2, 3, 3}, 26), b = leaf({3}, 27);
+  EXPECT_GRADCHECK((std::vector<Var>{x, w, b}), [&] { return conv2d(x, w, b, 1, 1); });
+  EXPECT_GRADCHECK((std::vector<Var>{x, w}), [&] { return conv2d(x, w, Var(), 2, 0); });
+}
+
+TEST(OpsGradcheck, Conv1dWithStrideAndPadding) {
+  Var x = leaf({2, 3, 7}, 28), w = leaf({2, 3, 3}, 29), b = leaf({2}, 30);
+  EXPECT_GRADCHECK((std::vector<Var>{x, w, b}), [&] { return conv1d(x, w, b, 2, 1); });
+}
+
+TEST(OpsGradcheck, Pooling) {
+  Var x = leaf({1, 2, 4, 5}, 31);
+  EXPECT_GRADCHECK((std::vector<Var>{x}), [&] { return max_pool2d(x, 2, 2); });
+  EXPECT_GRADCHECK((std::vector<Var>{x}), [&] { return avg_pool2d(x, 3, 2, 1); });
+  EXPECT_GRADCHECK((std::vector<Var>{x}), [&] { return global_avg_pool(x); });
+  Var y = leaf({2, 2, 6}, 32);
+  EXPECT_GRADCHECK((std::vector<Var>{y}), [&] { return max_pool1d(y, 3, 2, 1); });
+}
+
+TEST(OpsGradcheck, EmbeddingAndDropout) {
+  Var w = leaf({5, 3}, 33);
+  Tensor idx = Tensor::from_indices({2, 3}, {4, 0, 4, 1, 2, 2});
+  EXPECT_GRADCHECK((std::vector<Var>{w}), [&] { return embedding(w, idx); });
+  Var x = leaf({4, 8}, 34);
+  EXPECT_GRADCHECK((std::vector<Var>{x}), [&] { return dropout(x, 0.3, 1234); });
+}
+
+TEST(OpsGradcheck, AttentionWithPaddingAndCausalMasks) {
+  Var q = leaf({2, 2, 3, 4}, 35), k = leaf({2, 2, 5, 4}, 36), v = leaf({2, 2, 5, 4}, 37);
+  Tensor pad = u8_mask({2, 5}, {0, 0, 0, 1, 1, 0, 1, 0, 0, 0});
+  EXPECT_GRADCHECK((std::vector<Var>{q, k, v}),
+                   [&] { return scaled_dot_product_attention(q, k, v); });
+  EXPECT_GRADCHECK((std::vector<Var>{q, k, v}),
+                   [&] { return scaled_dot_product_attention(q, k, v, pad); });
+  Var ks = leaf({2, 2, 3, 4}, 38), vs = leaf({2, 2, 3, 4}, 39);
+  EXPECT_GRADCHECK((std::vector<Var>{q, ks, vs}),
+                   [&] { return scaled_dot_product_attention(q, ks, vs, Tensor(), true, 0.7); });
+}
+
+TEST(OpsGradcheck, Losses) {
+  Var p = leaf({3, 4}, 40, -2, 2), t = leaf({3, 4}, 41, -2, 2);
+  EXPECT_GRADCHECK((std::vector<Var>{p, t}), [&] { return mse_loss(p, t); });
+  EXPECT_GRADCHECK((std::vector<Var>{p, t}), [&] { return l1_loss(p, t); });
+  EXPECT_GRADCHECK((std::vector<Var>{p, t}), [&] { return smooth_l1_loss(p, t, 0.8); });
+  Tensor cls = Tensor::from_indices({3}, {2, -100, 0});
+  EXPECT_GRADCHECK((std::vector<Var>{p}), [&] { return cross_entropy(p, cls); });
+}
+
+}  // namespace
+}  // namespace histpol::ag
