@@ -1,0 +1,164 @@
+// SimEnv: episode bookkeeping around World + Task, rendering, and ground-truth queries.
+#include "libcore/sim/env.hpp"
+
+#include <cmath>
+
+#include "libcore/sim/motion.hpp"
+
+namespace histpol::sim {
+
+PointState point_state(const CameraModel& cam, const RenderBuffers& exact, uint8_t id,
+                       const Pose& T_base_obj, const Vec3& p_local, double tolerance_m) {
+  PointState s;
+  s.p_base = T_base_obj * p_local;
+  s.p_cam = cam.T_base_cam.inverse() * s.p_base;
+  if (s.p_cam.z() <= cam.near_m) return s;
+  s.u = cam.fx * s.p_cam.x() / s.p_cam.z() + cam.cx;
+  s.v = cam.fy * s.p_cam.y() / s.p_cam.z() + cam.cy;
+  const int iu = static_cast<int>(std::lround(s.u)), iv = static_cast<int>(std::lround(s.v));
+  s.in_view = iu >= 0 && iv >= 0 && iu < cam.width && iv < cam.height;
+  if (!s.in_view) return s;
+  // Visible if some pixel around the projection shows this object at this depth (the point may
+  // sit exactly on a silhouette, where the nearest pixel centre belongs to a neighbour).
+  for (int dy = -1; dy <= 1 && !s.visible; ++dy) {
+    for (int dx = -1; dx <= 1 && !s.visible; ++dx) {
+      const int x = iu + dx, y = iv + dy;
+      if (x < 0 || y < 0 || x >= cam.width || y >= cam.height) continue;
+      if (exact.ids.at<uint8_t>(y, x) != id) continue;
+      if (std::abs(exact.depth_m.at<float>(y, x) - s.p_cam.z()) < tolerance_m) s.visible = true;
+    }
+  }
+  return s;
+}
+
+SimEnv::SimEnv(SimOptions options) : opts_(std::move(options)) {
+  global_ = default_global_camera(opts_.width, opts_.height);
+  task_ = make_task(opts_.task);  // validates the name early
+}
+
+void SimEnv::reset(uint64_t seed) {
+  seed_ = seed;
+  world_ = World();
+  task_ = make_task(opts_.task);
+  Rng rng(seed);
+  task_->setup(world_, rng);
+  preload_ = task_->preload_script(world_, rng);
+  preload_index_ = 0;
+  frame_ = robot_steps_ = idle_steps_ = 0;
+  done_ = false;
+  last_events_.clear();
+  cache_frame_ = -1;
+}
+
+void SimEnv::step_preload() {
+  if (!in_preload()) return;
+  const double dt = 1.0 / opts_.control_hz;
+  Action hold;
+  hold.tcp = world_.robot.tcp;
+  hold.gripper_width_m = world_.robot.width_m;
+  // Hand events are not judged: the pre-loaded phase is memory, not robot behaviour.
+  last_events_ = world_.step(hold, &preload_[preload_index_++], dt, frame_);
+  ++frame_;
+}
+
+void SimEnv::step(const Action& action) {
+  if (done_) return;
+  if (in_preload()) {
+    step_preload();
+    return;
+  }
+  const double dt = 1.0 / opts_.control_hz;
+  const Pose before = world_.robot.tcp;
+  const double width_before = world_.robot.width_m;
+  const HandCommand hidden{world_.hand.pose, false, -1, false};
+  last_events_ = world_.step(action, &hidden, dt, frame_);
+  dispatch(last_events_);
+  ++robot_steps_;
+  const bool moved = (world_.robot.tcp.translation() - before.translation()).norm() > 5e-4 ||
+                     rotation_angle(world_.robot.tcp, before) > 2e-3 ||
+                     std::abs(world_.robot.width_m - width_before) > 5e-4;
+  idle_steps_ = moved ? 0 : idle_steps_ + 1;
+  const int frame = frame_;
+  ++frame_;
+  if (action.stop || robot_steps_ >= opts_.max_robot_steps ||
+      (opts_.idle_stop_steps > 0 && idle_steps_ >= opts_.idle_stop_steps))
+    finish(frame);
+}
+
+void SimEnv::dispatch(const std::vector<Event>& events) {
+  for (const Event& e : events)
+    if (!e.by_hand) task_->on_event(e, world_);
+}
+
+void SimEnv::finish(int frame) {
+  Event stop;
+  stop.type = EventType::Stop;
+  stop.frame = frame;
+  last_events_.push_back(stop);
+  task_->on_event(stop, world_);
+  done_ = true;
+}
+
+TrialResult SimEnv::result() const {
+  return {task_->num_decisions(), task_->decisions(), task_->success(world_)};
+}
+
+CameraModel SimEnv::wrist_camera_now() const {
+  CameraModel cam = default_wrist_camera(opts_.width, opts_.height);
+  Pose T_icam_tcp;
+  T_icam_tcp.matrix() = opts_.T_icam_tcp;
+  cam.T_base_cam = world_.robot.tcp * T_icam_tcp.inverse();
+  return cam;
+}
+
+Observation SimEnv::observe() {
+  Observation obs;
+  obs.frame = frame_;
+  obs.preload = in_preload();
+  obs.tcp = to_pose7(world_.robot.tcp);
+  obs.gripper_width_m = world_.robot.width_m;
+  world_.render_items(items_);
+  std::vector<CameraModel> cams = {global_};
+  if (opts_.wrist_camera) cams.push_back(wrist_camera_now());
+  for (size_t c = 0; c < cams.size(); ++c) {
+    CameraImage img;
+    img.camera = cams[c];
+    renderer_.render(cams[c], items_, img.exact);
+    img.color_bgr = img.exact.color_bgr;
+    img.depth_mm = depth_to_mm(img.exact.depth_m);
+    apply_depth_noise(img.depth_mm, img.color_bgr, opts_.depth_noise,
+                      seed_ * 1000003ULL + static_cast<uint64_t>(frame_) * 7 + c);
+    if (c == 0) {
+      cache_ = img.exact;
+      cache_frame_ = frame_;
+    }
+    obs.cameras.push_back(std::move(img));
+  }
+  return obs;
+}
+
+const RenderBuffers& SimEnv::exact_global() {
+  if (cache_frame_ != frame_) {
+    world_.render_items(items_);
+    renderer_.render(global_, items_, cache_);
+    cache_frame_ = frame_;
+  }
+  return cache_;
+}
+
+PointState SimEnv::point_state(int object, const Vec3& p_local) {
+  return sim::point_state(global_, exact_global(), static_cast<uint8_t>(object + 1), world_.pose(object), p_local);
+}
+
+std::optional<std::pair<int, Vec3>> SimEnv::locate_pixel(int u, int v) {
+  const RenderBuffers& b = exact_global();
+  if (u < 0 || v < 0 || u >= global_.width || v >= global_.height) return std::nullopt;
+  const int id = b.ids.at<uint8_t>(v, u);
+  const float z = b.depth_m.at<float>(v, u);
+  if (id == 0 || id > world_.num_objects() || z <= 0) return std::nullopt;
+  const Vec3 p_cam((u - global_.cx) * z / global_.fx, (v - global_.cy) * z / global_.fy, z);
+  const Vec3 p_base = global_.T_base_cam * p_cam;
+  return std::make_pair(id - 1, Vec3(world_.pose(id - 1).inverse() * p_base));
+}
+
+}  // namespace histpol::sim

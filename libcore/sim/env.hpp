@@ -1,0 +1,114 @@
+// SimEnv: the simulator as the tracking, dataset and deploy stages drive it.
+//   reset(seed) -> [step_preload() while in_preload()] -> step(action) ... until done()
+//   observe() renders the cameras at the current state; stage() / decisions() / success()
+//   report the task judge; point_state() / locate_pixel() give ground truth for trackers.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "libcore/sim/expert.hpp"
+#include "libcore/sim/metrics.hpp"
+#include "libcore/sim/renderer.hpp"
+#include "libcore/sim/task.hpp"
+#include "libcore/sim/world.hpp"
+
+namespace histpol::sim {
+
+struct SimOptions {
+  std::string task = "add_salt";
+  int width = 640, height = 480;       // both cameras
+  bool wrist_camera = false;           // also render the in-hand camera (serial 043322070878)
+  DepthNoiseOptions depth_noise;       // off by default
+  double control_hz = 10.0;
+  int max_robot_steps = 1500;          // the episode ends (as a stop) after this many steps
+  int idle_stop_steps = 50;            // ... or after this long without moving (0: never)
+  Eigen::Matrix4d T_icam_tcp = default_T_icam_tcp();  // wrist camera hand-eye constant
+};
+
+struct CameraImage {
+  CameraModel camera;  // intrinsics and this frame's pose
+  cv::Mat color_bgr;   // CV_8UC3
+  cv::Mat depth_mm;    // CV_16UC1 (noise applied if enabled)
+  RenderBuffers exact; // noiseless float depth and object ids
+};
+
+struct Observation {
+  int frame = 0;            // 0 = first frame (a pre-loaded one for the guess tasks)
+  bool preload = false;     // the human-hand phase, before the robot starts
+  Pose7 tcp;                // xyz + wxyz, base frame
+  double gripper_width_m = 0;
+  std::vector<CameraImage> cameras;  // [0] global, [1] wrist if enabled
+};
+
+// Ground truth for one object surface point in one camera.
+struct PointState {
+  Vec3 p_base = Vec3::Zero();
+  Vec3 p_cam = Vec3::Zero();
+  double u = 0, v = 0;  // pixel coordinates (centres at integers)
+  bool in_view = false;
+  bool visible = false;  // in view, not occluded, not behind the camera
+};
+
+// The true position and visibility of `p_local` on the object with render id `id` at pose
+// `T_base_obj`, given that frame's exact render from `cam`.
+PointState point_state(const CameraModel& cam, const RenderBuffers& exact, uint8_t id,
+                       const Pose& T_base_obj, const Vec3& p_local, double tolerance_m = 0.004);
+
+class SimEnv {
+ public:
+  explicit SimEnv(SimOptions options);
+
+  void reset(uint64_t seed);
+  bool in_preload() const { return preload_index_ < static_cast<int>(preload_.size()); }
+  int preload_frames() const { return static_cast<int>(preload_.size()); }
+  void step_preload();               // advances the hand script one frame
+  void step(const Action& action);   // one robot control period
+  Observation observe();             // renders all cameras
+  bool done() const { return done_; }
+
+  int frame() const { return frame_; }
+  int stage() const { return task_->stage(); }
+  const std::vector<DecisionRecord>& decisions() const { return task_->decisions(); }
+  bool success() const { return task_->success(world_); }
+  TrialResult result() const;
+  const std::vector<Event>& last_events() const { return last_events_; }
+
+  const World& world() const { return world_; }
+  Task& task() { return *task_; }
+  const SimOptions& options() const { return opts_; }
+  const CameraModel& global_camera() const { return global_; }
+  CameraModel wrist_camera_now() const;
+
+  // Ground truth at the current frame in the global camera (renders if needed).
+  PointState point_state(int object, const Vec3& p_local);
+  // The object (index) and object-frame point seen at pixel (u, v), if any.
+  std::optional<std::pair<int, Vec3>> locate_pixel(int u, int v);
+
+  // An expert for this episode (seeded from the episode seed).
+  Expert make_expert(ExpertOptions options = {}) { return Expert(*task_, seed_, options); }
+
+ private:
+  void dispatch(const std::vector<Event>& events);
+  void finish(int frame);
+  const RenderBuffers& exact_global();
+
+  SimOptions opts_;
+  CameraModel global_;
+  World world_;
+  std::unique_ptr<Task> task_;
+  Renderer renderer_;
+  std::vector<RenderItem> items_;
+  std::vector<HandCommand> preload_;
+  int preload_index_ = 0;
+  int frame_ = 0, robot_steps_ = 0, idle_steps_ = 0;
+  bool done_ = false;
+  uint64_t seed_ = 0;
+  std::vector<Event> last_events_;
+  RenderBuffers cache_;
+  int cache_frame_ = -1;
+};
+
+}  // namespace histpol::sim

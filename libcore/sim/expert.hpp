@@ -1,0 +1,70 @@
+// The scripted expert: a stand-in for haptic teleoperation (RH20T-style). It walks the task's
+// program, compiles each skill into minimum-jerk segments between waypoints, varies its speed
+// per episode, adds small pose noise and short pauses, and emits 10 Hz TCP commands. By default
+// it always takes the correct option; `random_decisions` picks options uniformly instead.
+#pragma once
+
+#include <deque>
+#include <string>
+#include <vector>
+
+#include "libcore/sim/task.hpp"
+#include "libcore/sim/world.hpp"
+
+namespace histpol::sim {
+
+struct ExpertOptions {
+  bool random_decisions = false;
+  double control_hz = 10.0;
+  double speed_min = 0.8, speed_max = 1.25;  // per-episode speed factor range
+  double nominal_speed_mps = 0.15;           // mean speed of a segment at factor 1
+  double nominal_angular_rps = 1.0;
+  double position_noise_m = 0.0015;          // per waypoint, Gaussian sigma
+  double yaw_noise_rad = 0.015;
+  double pause_probability = 0.25;           // after each skill
+  double max_pause_s = 0.8;
+};
+
+class Expert {
+ public:
+  Expert(Task& task, uint64_t seed, ExpertOptions options = {});
+
+  // The next command given the current world. After the program ends it keeps returning the
+  // last pose with stop = true.
+  Action act(const World& world);
+  bool finished() const { return finished_; }
+  // Labels of the options it took, in order (for decision-point labels in recordings).
+  const std::vector<std::string>& choices() const { return choices_; }
+  double speed_factor() const { return speed_; }
+
+ private:
+  struct Segment {
+    Pose from, to;
+    double width_from = 0, width_to = 0;
+    int steps = 1;
+    int done = 0;
+  };
+
+  void next_skill(const World& world);
+  void compile(const Skill& skill, const World& world);
+  void move_to(const Pose& target, double width, double min_s = 0.6, bool noisy = true);
+  void set_width(double width, double seconds);
+  void wait(double seconds);
+  Pose noisy(const Pose& p);
+
+  Task& task_;
+  Rng rng_;
+  ExpertOptions opts_;
+  double speed_ = 1.0;
+  int phase_ = 0;
+  bool finished_ = false;
+  bool stopping_ = false;
+  std::deque<Skill> skills_;
+  std::deque<Segment> segments_;
+  Pose cmd_pose_;
+  double cmd_width_ = 0.08;
+  bool started_ = false;
+  std::vector<std::string> choices_;
+};
+
+}  // namespace histpol::sim

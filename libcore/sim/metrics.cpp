@@ -1,0 +1,47 @@
+// Metric arithmetic. A trial is scored up to and including its first wrong decision: later
+// decisions do not count (the paper's accumulated SR and AL imply this; see docs/metrics.md).
+#include "libcore/sim/metrics.hpp"
+
+#include <algorithm>
+
+namespace histpol::sim {
+
+Metrics compute_metrics(const std::vector<TrialResult>& trials) {
+  Metrics m;
+  m.trials = static_cast<int>(trials.size());
+  if (trials.empty()) return m;
+  int n_max = 0;
+  for (const auto& t : trials) n_max = std::max(n_max, t.num_decisions);
+  std::vector<int> passed(n_max, 0);
+  int successes = 0, leading_total = 0;
+  for (const auto& t : trials) {
+    if (t.success) ++successes;
+    int leading = 0;
+    for (const auto& d : t.decisions) {
+      if (d.index != leading + 1) break;  // out of order: stop scoring
+      ++m.decisions_made;
+      if (!d.correct) break;
+      ++m.decisions_correct;
+      ++leading;
+    }
+    for (int k = 0; k < leading && k < n_max; ++k) ++passed[k];
+    leading_total += leading;
+  }
+  m.sr = static_cast<double>(successes) / m.trials;
+  m.da = m.decisions_made ? static_cast<double>(m.decisions_correct) / m.decisions_made : 0.0;
+  m.al = static_cast<double>(leading_total) / m.trials;
+  for (int k = 0; k < n_max; ++k) m.accumulated_sr.push_back(static_cast<double>(passed[k]) / m.trials);
+  return m;
+}
+
+double chance_decision_accuracy(const std::vector<int>& options) {
+  double reach = 1.0, made = 0.0, correct = 0.0;
+  for (int n : options) {
+    made += reach;
+    reach /= std::max(1, n);
+    correct += reach;
+  }
+  return made > 0 ? correct / made : 0.0;
+}
+
+}  // namespace histpol::sim

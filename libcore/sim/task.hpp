@@ -1,0 +1,92 @@
+// The paper's seven memory tasks (appendix "Detailed Task Description"): layouts randomised per
+// seed, the decision points D1..Dn judged from world events, the current stage, and a decision
+// log. Each task also writes the expert's program: phases, and at decision points the options.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "libcore/sim/world.hpp"
+
+namespace histpol::sim {
+
+// Deterministic randomness (std distributions are not portable across standard libraries).
+class Rng {
+ public:
+  explicit Rng(uint64_t seed) : state_(seed * 0x9E3779B97F4A7C15ULL + 0x632BE59BD9B4E019ULL) {}
+  uint64_t next();
+  double uniform(double lo = 0.0, double hi = 1.0);
+  int below(int n);  // 0..n-1
+  double normal(double sigma);
+
+ private:
+  uint64_t state_;
+};
+
+// One expert motion primitive.
+struct Skill {
+  enum class Type { Pick, Place, Pour, Scoop, Dump, Home, Stop };
+  Type type = Type::Home;
+  int object = -1;                // Pick / Place / Pour / Scoop / Dump: the tool or object
+  int target = -1;                // Pour / Scoop / Dump: the container
+  Vec3 place_xy = Vec3::Zero();   // Place: where the object's bottom centre goes (z ignored)
+};
+
+struct Option {
+  std::string label;
+  bool correct = true;
+  std::vector<Skill> skills;
+};
+
+// A step of the expert's program. At a decision point (`decision` = k for Dk) there are several
+// options; otherwise exactly one.
+struct Phase {
+  int decision = 0;
+  std::vector<Option> options;
+};
+
+struct DecisionRecord {
+  int index = 0;          // k of Dk
+  std::string choice;     // what the robot did ("grasp bottle", "stop", ...)
+  bool correct = false;
+  int frame = 0;          // robot frame at which it was decided
+};
+
+class Task {
+ public:
+  virtual ~Task() = default;
+  virtual std::string name() const = 0;
+  virtual int num_decisions() const = 0;
+  // Builds the layout for this seed into an empty world.
+  virtual void setup(World& world, Rng& rng) = 0;
+  // The simulated human's pre-loaded phase, one command per frame (empty for most tasks).
+  virtual std::vector<HandCommand> preload_script(const World& world, Rng& rng) { return {}; }
+  // Phase `k` of the expert's program given the current world, or nullopt when it is over.
+  virtual std::optional<Phase> phase(int k, const World& world, Rng& rng) = 0;
+  // Judges one robot event (hand events are ignored by the caller).
+  virtual void on_event(const Event& e, const World& world) = 0;
+  virtual bool success(const World& world) const = 0;
+
+  // Number of decision points passed correctly in a row (0..num_decisions()).
+  int stage() const { return stage_; }
+  bool failed() const { return failed_; }
+  const std::vector<DecisionRecord>& decisions() const { return log_; }
+
+ protected:
+  int pending() const { return failed_ || stage_ >= num_decisions() ? 0 : stage_ + 1; }
+  void decide(bool correct, const std::string& choice, int frame);
+
+ private:
+  int stage_ = 0;
+  bool failed_ = false;
+  std::vector<DecisionRecord> log_;
+};
+
+const std::vector<std::string>& task_names();
+std::unique_ptr<Task> make_task(const std::string& name);  // throws histpol::Error
+
+}  // namespace histpol::sim

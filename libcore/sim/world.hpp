@@ -1,0 +1,141 @@
+// The deterministic kinematic tabletop: objects in a parent tree (world, gripper, hand, or another
+// object), a TCP-commanded parallel-jaw gripper under velocity limits, a scripted human hand, and
+// the interaction rules (attach between closing fingers, drop onto the support below,
+// containment, pouring and scooping as state changes).
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "libcore/sim/mesh.hpp"
+#include "libcore/sim/renderer.hpp"
+#include "libcore/sim/types.hpp"
+
+namespace histpol::sim {
+
+// Physical properties derived from an ObjectSpec (local frame: origin at the bottom centre).
+struct Shape {
+  double height = 0;
+  bool round = true;          // footprint is a disc of radius half_x, else a half_x x half_y box
+  double half_x = 0, half_y = 0;
+  double fit_radius = 0;      // how wide the object is when it has to fit into a container
+  bool container = false;     // objects that fit fall inside, down to rest_z
+  double inner_half = 0;      // opening: things with fit_radius <= inner_half fall in
+  double rest_z = 0;          // where contents rest, local z
+  bool graspable = false;
+  Vec3 grasp_local = Vec3::Zero();
+  double grasp_width = 0;     // finger gap when holding it
+  bool grasp_any_yaw = true;  // round grasps; else the fingers close along local y
+};
+Shape shape_of(const ObjectSpec& spec);
+
+constexpr int kParentWorld = -1;
+constexpr int kParentGripper = -2;
+constexpr int kParentHand = -3;
+
+struct ObjectState {
+  ObjectSpec spec;
+  Shape shape;
+  std::shared_ptr<const Visual> visual;
+  int parent = kParentWorld;
+  Pose T_parent_obj = Pose::Identity();
+  bool visible = true;
+  bool show_extra = false;  // shovel: candies in the blade
+  bool falling = false;
+  double fall_speed_mps = 0;
+  // Task state that the camera cannot see (salt in the bowl, candies poured in).
+  int contents = 0;
+  bool loaded = false;    // shovel carries candies
+  bool pouring = false;   // bottle is tilted past the pour angle
+};
+
+// TCP pose (z out of the tool) and finger gap.
+struct RobotState {
+  Pose tcp = Pose::Identity();
+  double width_m = 0.08;
+  int held = -1;
+};
+
+struct HandState {
+  Pose pose = Pose::Identity();  // grasp frame of hand_visual()
+  bool visible = false;
+  int held = -1;
+};
+
+// A robot command: absolute target TCP pose and finger gap. `stop` ends the episode.
+struct Action {
+  Pose tcp = Pose::Identity();
+  double gripper_width_m = 0.08;
+  bool stop = false;
+};
+
+// One frame of the scripted hand: where it is, and whether it grabs or lets go this frame.
+struct HandCommand {
+  Pose pose = Pose::Identity();
+  bool visible = true;
+  int grab = -1;
+  bool release = false;
+};
+
+struct Limits {
+  double max_speed_mps = 0.35;
+  double max_angular_rps = 2.5;
+  double max_gripper_mps = 0.25;
+  double max_width_m = 0.095;             // Dahuan AG-95
+  Vec3 workspace_min{0.15, -0.45, 0.004};  // the TCP is clipped into this box
+  Vec3 workspace_max{0.85, 0.45, 0.50};
+};
+
+// RISE's ready pose: [0.5, 0, 0.17], quaternion (w,x,y,z) = (0, 0, 1, 0), i.e. tool pointing down.
+Pose ready_tcp_pose();
+// A top-down TCP orientation whose fingers close along world direction (-sin yaw, cos yaw, 0).
+Mat3 top_down(double yaw);
+
+class World {
+ public:
+  World();
+
+  int add_object(const ObjectSpec& spec, const Pose& T_base_obj);
+  int find(const std::string& name) const;  // -1 if absent
+  const ObjectState& object(int i) const { return objects_[i]; }
+  ObjectState& object(int i) { return objects_[i]; }
+  int num_objects() const { return static_cast<int>(objects_.size()); }
+
+  Pose pose(int i) const;  // base frame
+  // Re-parents `i` keeping its base-frame pose.
+  void set_parent(int i, int parent);
+  bool held_by_gripper(int i) const;  // `i` or an ancestor is in the gripper
+  bool is_ancestor(int ancestor, int i) const;
+  // Where a released object would come to rest: support height (base z) and support object
+  // (-1 = table, -2 = floor).
+  double support_below(int i, int* support) const;
+  // The same for an object of `fit_radius` whose bottom centre is at `p` (ignoring `exclude`).
+  double support_height_at(const Vec3& p, double fit_radius, int exclude, int* support) const;
+  // The object `i` rests on (its parent), or -1 for the table.
+  int support_of(int i) const { return objects_[i].parent >= 0 ? objects_[i].parent : -1; }
+
+  RobotState robot;
+  HandState hand;
+  Limits limits;
+
+  // Advances one control period: robot towards `action`, hand by `hand_cmd`, then falls and
+  // pour / scoop detection. Returns what happened.
+  std::vector<Event> step(const Action& action, const HandCommand* hand_cmd, double dt, int frame);
+
+  void render_items(std::vector<RenderItem>& items) const;
+
+ private:
+  void step_robot(const Action& action, double dt, int frame, std::vector<Event>& events);
+  void step_hand(const HandCommand& cmd, int frame, std::vector<Event>& events);
+  void release(int i);
+  void settle(double dt, int frame, std::vector<Event>& events);
+  void detect_pour_and_scoop(int frame, std::vector<Event>& events);
+  int container_under(const Vec3& p, int exclude) const;
+
+  std::vector<ObjectState> objects_;
+  double prev_width_m_ = 0.08;
+};
+
+}  // namespace histpol::sim
