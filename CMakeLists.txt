@@ -27,6 +27,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio video cal
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)
 # PCL's config pulls in VTK, which links MPI: find MPI's C component first (Debian 12).
 find_package(MPI COMPONENTS C)
 find_package(PCL 1.12 QUIET COMPONENTS common kdtree search sample_consensus segmentation filters)
