@@ -1,0 +1,31 @@
+// Multi-head attention with torch.nn.MultiheadAttention's parameters and names (in_proj_weight
+// [3d, d], in_proj_bias [3d], out_proj.weight/bias) and batch_first=True tensors [B, L, d].
+#pragma once
+
+#include "libcore/nn/layers.hpp"
+
+namespace histpol::nn {
+
+class MultiheadAttention : public Module {
+ public:
+  MultiheadAttention(int64_t embed_dim, int64_t num_heads, bool bias = true);
+
+  // query [B, Lq, d], key and value [B, Lk, d]. key_padding_mask [B, Lk] uint8 (nonzero =
+  // ignore that key) may be undefined; causal hides keys after each query position. Passing the
+  // same Var as query, key and value takes the fused self-attention path (one projection GEMM).
+  // Attention-probability dropout is not supported (the fused kernel keeps no dropout mask).
+  Var forward(const Var& query, const Var& key, const Var& value,
+              const Tensor& key_padding_mask = Tensor(), bool causal = false) const;
+
+  int64_t embed_dim() const { return embed_dim_; }
+  int64_t num_heads() const { return num_heads_; }
+
+  Var in_proj_weight, in_proj_bias;
+  Linear out_proj;
+
+ private:
+  Var split_heads(const Var& x) const;  // [B, L, d] -> [B, H, L, d/H]
+  int64_t embed_dim_, num_heads_;
+};
+
+}  // namespace histpol::nn
