@@ -1,0 +1,97 @@
+// The executable's contract: --version, help, usage errors exit 2 with usage on stderr,
+// runtime failures exit 1 with one clear message, and the ingest -> validate -> inspect chain.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "libcore/base/atomic_file.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int code = -1;
+  std::string out, err;
+};
+
+Result run(const std::string& args) {
+  static int counter = 0;
+  const fs::path err_file = fs::temp_directory_path() / ("histpol_cli_err_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+  const std::string cmd = std::string(HISTPOL_BINARY_DIR) + "/bin/histpol " + args + " 2>" + err_file.string();
+  Result r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.err = histpol::read_file(err_file);
+  fs::remove(err_file);
+  return r;
+}
+
+fs::path scratch(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("histpol_cli_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+}  // namespace
+
+TEST(Cli, VersionAndHelp) {
+  const Result v = run("--version");
+  EXPECT_EQ(v.code, 0);
+  EXPECT_NE(v.out.find("histpol 0."), std::string::npos) << v.out;
+  const Result h = run("help ingest");
+  EXPECT_EQ(h.code, 0);
+  EXPECT_NE(h.out.find("--skip-bad"), std::string::npos) << h.out;
+  EXPECT_EQ(run("help").code, 0);
+}
+
+TEST(Cli, UsageErrorsExitTwoWithUsageOnStderr) {
+  const Result unknown = run("frobnicate");
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_NE(unknown.err.find("unknown subcommand 'frobnicate'"), std::string::npos) << unknown.err;
+  EXPECT_NE(unknown.err.find("Usage:"), std::string::npos);
+  const Result flag = run("ingest sample_data/rise --out /tmp/x --no-such-flag");
+  EXPECT_EQ(flag.code, 2);
+  EXPECT_NE(flag.err.find("--no-such-flag"), std::string::npos) << flag.err;
+  EXPECT_NE(flag.err.find("Usage:"), std::string::npos) << flag.err;
+  EXPECT_EQ(run("ingest").code, 2) << "missing required arguments";
+  EXPECT_EQ(run("help nosuch").code, 2);
+}
+
+TEST(Cli, RuntimeFailureExitsOneWithOneMessage) {
+  const Result r = run("validate /nonexistent/store");
+  EXPECT_EQ(r.code, 1);
+  const Result i = run("inspect /nonexistent/store");
+  EXPECT_EQ(i.code, 1);
+  EXPECT_NE(i.err.find("not an episode store"), std::string::npos) << i.err;
+  EXPECT_EQ(std::count(i.err.begin(), i.err.end(), '\n'), 1) << "exactly one line: " << i.err;
+}
+
+TEST(Cli, IngestValidateInspectChainOnSampleData) {
+  const fs::path dir = scratch("chain");
+  const std::string src = std::string(HISTPOL_SOURCE_DIR) + "/sample_data/rise";
+  const Result ingest = run("ingest " + src + " --out " + (dir / "store").string() + " --quiet --json");
+  ASSERT_EQ(ingest.code, 0) << ingest.err;
+  EXPECT_NE(ingest.out.find("\"frames_written\": 19"), std::string::npos) << ingest.out;
+  const Result validate = run("validate " + (dir / "store").string() + " --quiet");
+  EXPECT_EQ(validate.code, 0) << validate.out;
+  const Result inspect = run("inspect " + (dir / "store").string() + " --sheet " + (dir / "sheet.png").string());
+  EXPECT_EQ(inspect.code, 0) << inspect.err;
+  EXPECT_NE(inspect.out.find("scene_0002"), std::string::npos);
+  EXPECT_GT(fs::file_size(dir / "sheet.png"), 10000u);
+  // A store that violates an invariant: validate lists it and exits 1.
+  const fs::path depth = dir / "store/episodes/scene_0001/cam_750612070851/depth/000003.png";
+  fs::resize_file(depth, fs::file_size(depth) / 2);
+  const Result broken = run("validate " + (dir / "store").string() + " --quiet");
+  EXPECT_EQ(broken.code, 1);
+  EXPECT_NE(broken.out.find("000003.png"), std::string::npos) << broken.out;
+}

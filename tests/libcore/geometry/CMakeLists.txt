@@ -1,0 +1,1 @@
+histpol_add_test(NAME geometry_test SOURCES camera_test.cpp LIBS histpol_geometry opencv_imgcodecs)
