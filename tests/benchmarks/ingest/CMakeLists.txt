@@ -1,0 +1,9 @@
+# Ingest throughput and the colour-encoding measurement behind docs/formats.md.
+add_executable(make_ingest_source make_ingest_source.cpp)
+target_link_libraries(make_ingest_source PRIVATE histpol_rise opencv_imgproc opencv_imgcodecs)
+add_executable(bench_color_encoding bench_color_encoding.cpp)
+target_link_libraries(bench_color_encoding PRIVATE histpol_base opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
+set_target_properties(make_ingest_source bench_color_encoding PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+target_compile_definitions(make_ingest_source PRIVATE HISTPOL_SHARED_DIR="${HISTPOL_SHARED_DIR}")
+target_compile_definitions(bench_color_encoding PRIVATE HISTPOL_SHARED_DIR="${HISTPOL_SHARED_DIR}")
+target_include_directories(bench_color_encoding PRIVATE ${CMAKE_SOURCE_DIR})
