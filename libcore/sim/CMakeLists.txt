@@ -1,6 +1,5 @@
 # sim: the built-in tabletop simulator (world, rasterizer, the paper's seven tasks, scripted
-# expert, metrics, ground truth). Recording into the RISE layout lives in histpol_sim_record,
-# which is built once formats/rise provides histpol_rise.
+# expert, metrics, ground truth, and recording into the RISE layout through formats/rise).
 add_library(histpol_sim
   texture.cpp
   mesh.cpp
@@ -13,8 +12,11 @@ add_library(histpol_sim
   expert.cpp
   metrics.cpp
   env.cpp
+  ground_truth.cpp
+  record.cpp
+  view.cpp
 )
 target_include_directories(histpol_sim PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(histpol_sim PUBLIC histpol_base Eigen3::Eigen opencv_core opencv_imgproc
-                      opencv_imgcodecs nlohmann_json::nlohmann_json)
+target_link_libraries(histpol_sim PUBLIC histpol_base histpol_npy histpol_rise Eigen3::Eigen Threads::Threads
+                      opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
 histpol_cli_library(histpol_sim)

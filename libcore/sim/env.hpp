@@ -71,6 +71,7 @@ class SimEnv {
 
   int frame() const { return frame_; }
   int stage() const { return task_->stage(); }
+  int num_decisions() const { return task_->num_decisions(); }
   const std::vector<DecisionRecord>& decisions() const { return task_->decisions(); }
   bool success() const { return task_->success(world_); }
   TrialResult result() const;

@@ -81,11 +81,11 @@ void Expert::compile(const Skill& sk, const World& w) {
       double yaw = o.shape.grasp_any_yaw ? current_yaw : nearest_yaw(yaw_of(T), current_yaw, M_PI);
       const Pose grasp = make_pose(T * o.shape.grasp_local, top_down(yaw));
       const double open = std::min(0.095, o.shape.grasp_width + kOpenMargin);
-      move_to(lifted(grasp, kApproachHeight), open, 0.8);
-      move_to(grasp, open, 0.8, false);
-      set_width(std::max(0.0, o.shape.grasp_width - 0.01), 0.5);
-      wait(0.2);
-      move_to(lifted(grasp, 0.12), cmd_width_, 0.8);
+      move_to(lifted(grasp, kApproachHeight), open, 0.7);
+      move_to(grasp, open, 0.6, false);
+      set_width(std::max(0.0, o.shape.grasp_width - 0.01), 0.4);
+      wait(0.1);
+      move_to(lifted(grasp, 0.12), cmd_width_, 0.6);
       break;
     }
     case Skill::Type::Place: {
@@ -97,11 +97,11 @@ void Expert::compile(const Skill& sk, const World& w) {
       const Pose obj_goal = make_pose(Vec3(xy.x(), xy.y(), h + 0.006), rot_z(yaw_of(T)));
       const Pose tcp_goal = obj_goal * rel.inverse();
       const double carry = std::max(kApproachHeight, 0.16 - (tcp_goal.translation().z() - h));
-      move_to(lifted(tcp_goal, carry), cmd_width_, 0.8);
-      move_to(tcp_goal, cmd_width_, 0.7, false);
-      set_width(std::min(0.095, o.shape.grasp_width + kOpenMargin), 0.4);
-      wait(0.2);
-      move_to(lifted(tcp_goal, kApproachHeight), cmd_width_, 0.7);
+      move_to(lifted(tcp_goal, carry), cmd_width_, 0.7);
+      move_to(tcp_goal, cmd_width_, 0.6, false);
+      set_width(std::min(0.095, o.shape.grasp_width + kOpenMargin), 0.3);
+      wait(0.1);
+      move_to(lifted(tcp_goal, kApproachHeight), cmd_width_, 0.6);
       break;
     }
     case Skill::Type::Pour: {

@@ -17,12 +17,12 @@ struct ExpertOptions {
   bool random_decisions = false;
   double control_hz = 10.0;
   double speed_min = 0.8, speed_max = 1.25;  // per-episode speed factor range
-  double nominal_speed_mps = 0.15;           // mean speed of a segment at factor 1
-  double nominal_angular_rps = 1.0;
+  double nominal_speed_mps = 0.20;           // mean speed of a segment at factor 1
+  double nominal_angular_rps = 1.3;
   double position_noise_m = 0.0015;          // per waypoint, Gaussian sigma
   double yaw_noise_rad = 0.015;
   double pause_probability = 0.25;           // after each skill
-  double max_pause_s = 0.8;
+  double max_pause_s = 0.6;
 };
 
 class Expert {

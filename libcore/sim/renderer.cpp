@@ -30,7 +30,7 @@ CameraModel default_global_camera(int width, int height) {
   // Aspect 4:3 from a 16:9 calibration would stretch; keep square pixels by using fx's scale.
   cam.fy = cam.fx * (922.46 / 922.37);
   cam.cy = 368.38 * cam.fx / 922.37 + (height - 720 * cam.fx / 922.37) / 2.0;
-  const Vec3 eye(1.12, 0.0, 0.56), target(0.48, 0.0, 0.0);
+  const Vec3 eye(1.02, 0.0, 0.50), target(0.46, 0.0, 0.0);
   const Vec3 z = (target - eye).normalized();
   const Vec3 x = z.cross(Vec3::UnitZ()).normalized();
   const Vec3 y = z.cross(x);
@@ -67,7 +67,7 @@ struct ClipVert {
   float u, v;
 };
 
-constexpr float kAmbient = 0.42f, kDiffuse = 0.62f;
+constexpr float kAmbient = 0.42f, kDiffuse = 0.58f;  // sum <= 1: no overflow clamp needed
 
 // Fills one camera-space triangle (all z >= near).
 void fill_triangle(const CameraModel& cam, const ClipVert (&t)[3], float shade, const Texture& tex,
@@ -109,7 +109,7 @@ void fill_triangle(const CameraModel& cam, const ClipVert (&t)[3], float shade, 
   }
   const int tsize = tex.size(), tmask = tsize - 1;
   const uint32_t* texels = tex.texels.data();
-  const int shade_i = static_cast<int>(shade * 256.0f);
+  const uint32_t shade_i = static_cast<uint32_t>(std::min(shade, 1.0f) * 256.0f);
   constexpr double kEps = 1e-7;
   for (int y = y0; y <= y1; ++y) {
     double xl = xb0, xr = xb1;
@@ -138,13 +138,14 @@ void fill_triangle(const CameraModel& cam, const ClipVert (&t)[3], float shade, 
       if (wv <= zrow[x]) continue;
       zrow[x] = wv;
       const float z = 1.0f / wv;
-      const int iu = static_cast<int>(std::floor(uv_u * z * tsize)) & tmask;
-      const int iv = static_cast<int>(std::floor(uv_v * z * tsize)) & tmask;
+      // Texture coordinates are kept positive by the 4096-tile offset, so truncation floors.
+      const int iu = static_cast<int>(uv_u * z * tsize + 4096.0f * tsize) & tmask;
+      const int iv = static_cast<int>(uv_v * z * tsize + 4096.0f * tsize) & tmask;
       const uint32_t texel = texels[iv * tsize + iu];
       uint8_t* px = crow + 3 * x;
-      px[0] = static_cast<uint8_t>(std::min(255, static_cast<int>(((texel >> 16) & 0xff) * shade_i) >> 8));
-      px[1] = static_cast<uint8_t>(std::min(255, static_cast<int>(((texel >> 8) & 0xff) * shade_i) >> 8));
-      px[2] = static_cast<uint8_t>(std::min(255, static_cast<int>((texel & 0xff) * shade_i) >> 8));
+      px[0] = static_cast<uint8_t>((((texel >> 16) & 0xff) * shade_i) >> 8);
+      px[1] = static_cast<uint8_t>((((texel >> 8) & 0xff) * shade_i) >> 8);
+      px[2] = static_cast<uint8_t>(((texel & 0xff) * shade_i) >> 8);
       irow[x] = id;
     }
   }

@@ -67,7 +67,7 @@ class Guess : public Task {
 
   std::vector<HandCommand> preload_script(const World& w, Rng& rng) override {
     HandScript s(make_pose(kHandParked, rot_z(rng.uniform(-0.2, 0.2))));
-    const double v = rng.uniform(0.8, 1.2);  // this person's pace
+    const double v = rng.uniform(0.55, 0.8);  // this person's pace (seconds scale)
     const Vec3 up(0, 0, 0.10);
     const Vec3 box = w.pose(boxes_[chosen_]).translation();
     const Vec3 lid_top = box + Vec3(0, 0, 0.075 + 0.035);
@@ -90,7 +90,7 @@ class Guess : public Task {
     s.hold(0.3);
     if (shuffle_) {
       Vec3 pos[2] = {w.pose(boxes_[0]).translation(), w.pose(boxes_[1]).translation()};
-      const int swaps = 1 + rng.below(3);
+      const int swaps = 1 + rng.below(2);
       const Vec3 top(0, 0, 0.075 + 0.035), lift(0, 0, 0.03);
       for (int k = 0; k < swaps; ++k) {
         // Box at slot `first` goes to a spot in front, the other box takes its slot, then the

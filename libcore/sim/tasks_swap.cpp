@@ -61,7 +61,8 @@ class SwapEasy : public Task {
         const double lateral = p.y() - center_.y();
         const bool on_coaster = e.other == coaster_;
         const bool aside = e.other == -1 && lateral * side_b_ < 0 && std::abs(lateral) > 0.07;
-        decide(d == 2 ? aside : on_coaster, on_coaster ? "place on the coaster" : "place elsewhere", e.frame);
+        decide(d == 2 ? aside : on_coaster,
+               on_coaster ? "place on the coaster" : (aside ? "place aside" : "place elsewhere"), e.frame);
       }
       if (e.type == EventType::Stop) decide(false, "stop holding a toy", e.frame);
     } else if (d == 5) {
@@ -118,7 +119,7 @@ class SwapHard : public Task {
       a0_ = w.support_of(a_);
       b0_ = w.support_of(b_);
     }
-    const auto at = [&](int coaster) { return w.pose(coaster).translation(); };
+    const auto at = [&](int coaster) -> Vec3 { return w.pose(coaster).translation(); };
     switch (k) {
       case 0: return Phase{1, {option("grasp a toy on a coaster", true, {pick(a_)}),
                                option("stop", false, {home(), stop()})}};

@@ -369,12 +369,16 @@ void World::render_items(std::vector<RenderItem>& items) const {
     if (!o.visible) continue;
     items.push_back({o.visual.get(), pose(i), static_cast<uint8_t>(i + 1), o.show_extra});
   }
-  items.push_back({&gripper_body_visual(), robot.tcp, kGripperId, false});
+  append_gripper_items(items, robot.tcp, robot.width_m);
+  if (hand.visible) items.push_back({&hand_visual(), hand.pose, kHandId, false});
+}
+
+void append_gripper_items(std::vector<RenderItem>& items, const Pose& tcp, double width_m) {
+  items.push_back({&gripper_body_visual(), tcp, kGripperId, false});
   for (int side = -1; side <= 1; side += 2) {
-    const Pose finger = robot.tcp * make_pose(Vec3(0, side * (0.5 * robot.width_m + kFingerHalfThickness), 0));
+    const Pose finger = tcp * make_pose(Vec3(0, side * (0.5 * width_m + kFingerHalfThickness), 0));
     items.push_back({&gripper_finger_visual(), finger, kGripperId, false});
   }
-  if (hand.visible) items.push_back({&hand_visual(), hand.pose, kHandId, false});
 }
 
 }  // namespace histpol::sim

@@ -80,13 +80,16 @@ struct HandCommand {
 };
 
 struct Limits {
-  double max_speed_mps = 0.35;
-  double max_angular_rps = 2.5;
+  double max_speed_mps = 0.40;
+  double max_angular_rps = 3.0;
   double max_gripper_mps = 0.25;
   double max_width_m = 0.095;             // Dahuan AG-95
   Vec3 workspace_min{0.15, -0.45, 0.004};  // the TCP is clipped into this box
   Vec3 workspace_max{0.85, 0.45, 0.50};
 };
+
+// Render items of the gripper (body and both fingers) at this TCP pose and finger gap.
+void append_gripper_items(std::vector<RenderItem>& items, const Pose& tcp, double width_m);
 
 // RISE's ready pose: [0.5, 0, 0.17], quaternion (w,x,y,z) = (0, 0, 1, 0), i.e. tool pointing down.
 Pose ready_tcp_pose();
