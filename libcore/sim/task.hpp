@@ -17,7 +17,9 @@ namespace histpol::sim {
 // Deterministic randomness (std distributions are not portable across standard libraries).
 class Rng {
  public:
-  explicit Rng(uint64_t seed) : state_(seed * 0x9E3779B97F4A7C15ULL + 0x632BE59BD9B4E019ULL) {}
+  // The seed is hashed first: splitmix64 streams of nearby raw states would overlap (seed s + 1
+  // would replay seed s shifted by one draw).
+  explicit Rng(uint64_t seed);
   uint64_t next();
   double uniform(double lo = 0.0, double hi = 1.0);
   int below(int n);  // 0..n-1

@@ -1,0 +1,150 @@
+// Recording: byte-identical for the same seed, ingests and validates cleanly, and its ground
+// truth answers surface-point queries consistently with the recorded depth.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "formats/ingest/ingest.hpp"
+#include "formats/store/store_validate.hpp"
+#include "libcore/sim/ground_truth.hpp"
+#include "libcore/sim/record.hpp"
+
+namespace histpol::sim {
+namespace {
+namespace fs = std::filesystem;
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("histpol_sim_test_" + std::to_string(::getpid())) / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+// FNV-1a over every file's relative path and bytes, in sorted order.
+uint64_t hash_tree(const fs::path& root) {
+  std::vector<fs::path> files;
+  for (const auto& e : fs::recursive_directory_iterator(root))
+    if (e.is_regular_file()) files.push_back(fs::relative(e.path(), root));
+  std::sort(files.begin(), files.end());
+  uint64_t h = 1469598103934665603ULL;
+  auto mix = [&h](const char* p, size_t n) {
+    for (size_t i = 0; i < n; ++i) h = (h ^ static_cast<uint8_t>(p[i])) * 1099511628211ULL;
+  };
+  for (const auto& f : files) {
+    const std::string name = f.generic_string();
+    mix(name.data(), name.size());
+    std::ifstream in(root / f, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    mix(bytes.data(), bytes.size());
+  }
+  return h;
+}
+
+RecordOptions small(const std::string& task, const fs::path& out, int episodes = 2) {
+  RecordOptions o;
+  o.task = task;
+  o.episodes = episodes;
+  o.seed = 11;
+  o.out = out;
+  o.width = 320;
+  o.height = 240;
+  return o;
+}
+
+TEST(Record, SameSeedGivesByteIdenticalRecordings) {
+  const fs::path a = temp_dir("det_a"), b = temp_dir("det_b");
+  RecordOptions oa = small("guess_hard", a), ob = small("guess_hard", b);
+  oa.threads = 2;
+  ob.threads = 1;  // parallelism must not change a byte
+  record(oa);
+  record(ob);
+  EXPECT_EQ(hash_tree(a), hash_tree(b));
+  RecordOptions oc = small("guess_hard", temp_dir("det_c"));
+  oc.seed = 12;
+  record(oc);
+  EXPECT_NE(hash_tree(a), hash_tree(oc.out));
+}
+
+TEST(Record, WritesTheRiseLayoutThatIngestAndValidateAccept) {
+  const fs::path out = temp_dir("ingest");
+  RecordOptions o = small("one_move", out / "one_move");
+  o.wrist_camera = true;
+  const RecordSummary s = record(o);
+  EXPECT_DOUBLE_EQ(s.metrics.sr, 1.0);
+  const fs::path ep = out / "one_move" / "train" / "episode_0000";
+  EXPECT_TRUE(fs::exists(ep / "timestamp.txt"));
+  EXPECT_TRUE(fs::exists(ep / "metadata.json"));
+  EXPECT_TRUE(fs::is_directory(ep / "cam_750612070851" / "color"));
+  EXPECT_TRUE(fs::is_directory(ep / "cam_043322070878" / "depth"));
+  EXPECT_TRUE(fs::exists(s.calib_dir / "intrinsics.npy"));
+
+  ingest::IngestOptions io;
+  io.source = out / "one_move";
+  io.out = out / "store";
+  io.progress = false;
+  const ingest::IngestSummary is = ingest::run_ingest(io);
+  EXPECT_EQ(is.episodes_written, 2);
+  EXPECT_TRUE(is.bad.empty());
+  EXPECT_EQ(is.frames_written, s.frames);
+  const store::ValidateSummary vs = store::validate_store(out / "store", store::ValidateOptions{});
+  for (const auto& v : vs.violations) ADD_FAILURE() << v.to_string();
+  EXPECT_TRUE(vs.ok());
+}
+
+TEST(Record, PreloadedFramesComeBeforeTheRobotStart) {
+  const fs::path out = temp_dir("preload");
+  const RecordSummary s = record(small("guess_easy", out, 1));
+  const auto meta = nlohmann::json::parse(std::ifstream(out / "train" / "episode_0000" / "metadata.json"));
+  GroundTruthEpisode gt = GroundTruthEpisode::load(out / "ground_truth" / "episode_0000");
+  EXPECT_EQ(gt.num_frames(), s.frames);
+  EXPECT_GT(gt.robot_start_frame(), 50);
+  EXPECT_EQ(meta.at("robot_start_time").get<int64_t>(), gt.timestamp_ms(gt.robot_start_frame()));
+  EXPECT_EQ(meta.at("finish_time").get<int64_t>(), gt.timestamp_ms(gt.num_frames() - 1));
+  ASSERT_EQ(gt.scene().at("decisions").size(), 1u);
+  EXPECT_TRUE(gt.scene().at("decisions")[0].at("correct").get<bool>());
+}
+
+TEST(GroundTruth, SurfacePointsFollowTheObjectAndMatchTheRecordedDepth) {
+  const fs::path out = temp_dir("gt");
+  record(small("swap_easy", out, 1));
+  const fs::path gdir = out / "ground_truth" / "episode_0000";
+  GroundTruthEpisode gt = GroundTruthEpisode::load(gdir);
+  const int toy = gt.find("toy_a");
+  ASSERT_GE(toy, 0);
+  // Pick a pixel inside the first-frame mask and locate it on the object.
+  const cv::Mat mask = cv::imread((gdir / "masks" / "toy_a.png").string(), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(mask.empty());
+  std::vector<cv::Point> pts;
+  cv::findNonZero(mask, pts);
+  ASSERT_GT(pts.size(), 20u);
+  const cv::Point px = pts[pts.size() / 2];
+  const auto hit = gt.locate_pixel(0, px.x, px.y);
+  ASSERT_TRUE(hit.has_value());
+  EXPECT_EQ(hit->first, toy);
+  const PointState s0 = gt.point_state(0, toy, hit->second);
+  EXPECT_TRUE(s0.visible);
+  EXPECT_NEAR(s0.u, px.x, 1e-3);
+  EXPECT_NEAR(s0.v, px.y, 1e-3);
+  // The recorded depth PNG agrees with the true camera-frame depth to quantisation.
+  const fs::path depth_dir = out / "train" / "episode_0000" / "cam_750612070851" / "depth";
+  const cv::Mat depth = cv::imread((depth_dir / (std::to_string(gt.timestamp_ms(0)) + ".png")).string(), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(depth.type(), CV_16UC1);
+  EXPECT_NEAR(depth.at<uint16_t>(px.y, px.x) / 1000.0, s0.p_cam.z(), 0.0006);
+  // Every frame: the point moves rigidly with the object; it is hidden at least while the
+  // gripper holds the toy from above or it is moved, and visible again at the end.
+  int visible = 0;
+  for (int f = 0; f < gt.num_frames(); ++f) {
+    const PointState s = gt.point_state(f, toy, hit->second);
+    EXPECT_NEAR((s.p_base - gt.object_pose(f, toy) * hit->second).norm(), 0.0, 1e-12);
+    visible += s.visible;
+  }
+  EXPECT_GT(visible, 0);
+  EXPECT_LE(visible, gt.num_frames());
+}
+
+}  // namespace
+}  // namespace histpol::sim

@@ -1,0 +1,154 @@
+// The seven tasks: the expert always succeeds with DA = 100%, random choices score near chance,
+// and the visual ambiguity is exactly as the paper describes.
+#include <gtest/gtest.h>
+
+#include "libcore/base/error.hpp"
+#include "libcore/sim/env.hpp"
+
+namespace histpol::sim {
+namespace {
+
+// Runs one episode without rendering (the judge only needs world events).
+TrialResult run(const std::string& task, uint64_t seed, bool random, int* frames = nullptr) {
+  SimOptions o;
+  o.task = task;
+  SimEnv env(o);
+  env.reset(seed);
+  ExpertOptions eo;
+  eo.random_decisions = random;
+  Expert expert = env.make_expert(eo);
+  while (!env.done()) {
+    if (env.in_preload()) env.step_preload();
+    else env.step(expert.act(env.world()));
+  }
+  if (frames) *frames = env.frame();
+  return env.result();
+}
+
+class EveryTask : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(EveryTask, ExpertSucceedsOnTwentySeedsWithPerfectDecisions) {
+  std::vector<TrialResult> trials;
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    trials.push_back(run(GetParam(), seed, false));
+    EXPECT_TRUE(trials.back().success) << "seed " << seed;
+  }
+  const Metrics m = compute_metrics(trials);
+  EXPECT_DOUBLE_EQ(m.sr, 1.0);
+  EXPECT_DOUBLE_EQ(m.da, 1.0);
+  EXPECT_DOUBLE_EQ(m.al, static_cast<double>(make_task(GetParam())->num_decisions()));
+}
+
+// Options per decision point in the expert's program (one right, the rest wrong).
+std::vector<int> options_of(const std::string& task) {
+  if (task == "add_salt" || task == "one_move") return {3, 2};
+  if (task == "three_scoop") return {2, 2, 2};
+  if (task == "swap_easy") return {2, 2, 2, 2, 2};
+  if (task == "swap_hard") return std::vector<int>(7, 2);
+  return {2};
+}
+
+TEST_P(EveryTask, RandomDecisionsScoreNearChance) {
+  std::vector<TrialResult> trials;
+  for (uint64_t seed = 0; seed < 400; ++seed) trials.push_back(run(GetParam(), 1000 + seed, true));
+  const Metrics m = compute_metrics(trials);
+  const double chance = chance_decision_accuracy(options_of(GetParam()));
+  EXPECT_NEAR(m.da, chance, 0.06) << "chance " << chance;
+  EXPECT_LT(m.sr, 0.6);
+}
+
+TEST_P(EveryTask, SameSeedSameEpisode) {
+  int f1 = 0, f2 = 0;
+  const TrialResult a = run(GetParam(), 7, false, &f1), b = run(GetParam(), 7, false, &f2);
+  EXPECT_EQ(f1, f2);
+  ASSERT_EQ(a.decisions.size(), b.decisions.size());
+  for (size_t i = 0; i < a.decisions.size(); ++i) EXPECT_EQ(a.decisions[i].frame, b.decisions[i].frame);
+}
+
+TEST_P(EveryTask, LayoutVariesWithTheSeed) {
+  SimOptions o;
+  o.task = GetParam();
+  SimEnv a(o), b(o);
+  a.reset(1);
+  b.reset(2);
+  double moved = 0;
+  for (int i = 0; i < a.world().num_objects(); ++i)
+    moved += (a.world().pose(i).translation() - b.world().pose(i).translation()).norm();
+  EXPECT_GT(moved, 0.02);
+}
+
+INSTANTIATE_TEST_SUITE_P(Sim, EveryTask, ::testing::ValuesIn(task_names()));
+
+TEST(Tasks, IdleRobotFailsTheFirstDecision) {
+  SimOptions o;
+  o.task = "add_salt";
+  o.idle_stop_steps = 20;
+  SimEnv env(o);
+  env.reset(0);
+  Action hold;
+  hold.tcp = env.world().robot.tcp;
+  hold.gripper_width_m = env.world().robot.width_m;
+  while (!env.done()) env.step(hold);
+  ASSERT_EQ(env.decisions().size(), 1u);
+  EXPECT_FALSE(env.decisions()[0].correct);
+  EXPECT_EQ(env.stage(), 0);
+}
+
+TEST(Tasks, GuessTasksPreloadAHumanHandPhase) {
+  for (const char* task : {"guess_easy", "guess_hard"}) {
+    SimOptions o;
+    o.task = task;
+    SimEnv env(o);
+    env.reset(5);
+    EXPECT_GT(env.preload_frames(), 50) << task;
+    bool hand_seen = false;
+    while (env.in_preload()) {
+      env.step_preload();
+      hand_seen |= env.world().hand.visible;
+    }
+    EXPECT_TRUE(hand_seen);
+    EXPECT_FALSE(env.world().hand.visible);  // it leaves before the robot starts
+    // The toy ended up in a closed box, and is hidden from the camera.
+    const int toy = env.world().find("toy");
+    ASSERT_GE(toy, 0);
+    const int box = env.world().support_of(toy);
+    ASSERT_GE(box, 0);
+    EXPECT_EQ(env.world().object(box).spec.kind, Kind::LidBox);
+    const Observation obs = env.observe();
+    EXPECT_EQ(cv::countNonZero(obs.cameras[0].exact.ids == toy + 1), 0) << task;
+  }
+}
+
+TEST(Tasks, GuessBoxesLookIdentical) {
+  SimOptions o;
+  o.task = "guess_hard";
+  SimEnv env(o);
+  env.reset(2);
+  const ObjectSpec& a = env.world().object(env.world().find("box_0")).spec;
+  const ObjectSpec& b = env.world().object(env.world().find("box_1")).spec;
+  EXPECT_EQ(a.dims, b.dims);
+  EXPECT_EQ(a.color_rgb, b.color_rgb);
+  EXPECT_EQ(a.texture_style, b.texture_style);
+  EXPECT_EQ(a.texture_seed, b.texture_seed);
+}
+
+// Salt in the bowl and candies poured into it change no pixel.
+TEST(Tasks, PouredContentsAreInvisible) {
+  for (const char* task : {"add_salt", "three_scoop"}) {
+    SimOptions o;
+    o.task = task;
+    SimEnv env(o);
+    env.reset(4);
+    const cv::Mat before = env.observe().cameras[0].color_bgr.clone();
+    const int bowl = env.world().find("bowl");
+    ASSERT_GE(bowl, 0);
+    const_cast<World&>(env.world()).object(bowl).contents = 3;
+    const cv::Mat after = env.observe().cameras[0].color_bgr;
+    EXPECT_EQ(cv::norm(before, after, cv::NORM_INF), 0.0) << task;
+  }
+}
+
+TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
+
+}  // namespace
+}  // namespace histpol::sim
