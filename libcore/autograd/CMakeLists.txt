@@ -13,6 +13,7 @@ add_library(histpol_autograd
   ops_conv.cpp
   ops_misc.cpp
   ops_attention.cpp
+  ops_attention_pool.cpp
   ops_loss.cpp
   gradcheck.cpp
 )

@@ -119,6 +119,14 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
                                  const Tensor& key_padding_mask = Tensor(), bool causal = false,
                                  double scale = 0.0);
 
+// Attention pooling with one query per head, in the collapsed form the track encoder allows
+// (the key projection folded into u = W_k^T q per head; values averaged before projection):
+// alpha[t, :, h] = softmax_i(scale * x[t, i] . u[h]) over unmasked i, out[t, h] =
+// sum_i alpha[t, i, h] x[t, i]. x [T, n, d], u [H, d] -> [T, H, d]; key_padding_mask [T, n]
+// (kU8, nonzero = ignore) may be undefined. Fused forward and backward; saves alpha only.
+Var attention_pool(const Var& x, const Var& u, const Tensor& key_padding_mask = Tensor(),
+                   double scale = 1.0);
+
 // ---- Losses, mean-reduced (ops_loss.cpp) ----
 Var mse_loss(const Var& pred, const Var& target);
 Var l1_loss(const Var& pred, const Var& target);

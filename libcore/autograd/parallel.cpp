@@ -1,55 +1,171 @@
 // Thread-count state, the static parallel_for, and GEMM through Eigen's row-major maps.
 #include "libcore/autograd/parallel.hpp"
 
-#include <omp.h>
-
+// Eigen's own GEMM threading is never used: gemm() below splits work itself.
+#define EIGEN_DONT_PARALLELIZE
 #include <Eigen/Core>
 #include <algorithm>
+#include <atomic>
+#include <mutex>
+#include <thread>
+#include <vector>
 
 namespace histpol::ag {
 namespace {
 int g_threads = 2;
+std::atomic<int64_t> g_gemm_flops{0};
 
 template <class T>
 using MatR = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 }  // namespace
 
-void set_num_threads(int threads) {
-  g_threads = std::max(1, threads);
-  Eigen::setNbThreads(g_threads);
+namespace {
+
+// A persistent pool with lock-free chunk claiming. The caller works too and never waits for a
+// worker that has not started: a helper preempted by another process (2 shared cores) costs
+// at most the chunk it already claimed, instead of a scheduler latency per parallel region as
+// with an OpenMP fork/join.
+class Pool {
+ public:
+  static Pool& instance() {
+    static Pool* pool = new Pool();  // leaked: workers must outlive static destructors
+    return *pool;
+  }
+
+  void resize(int threads) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    while (static_cast<int>(workers_.size()) < threads - 1) {
+      workers_.emplace_back([this] { worker_loop(); });
+      workers_.back().detach();
+    }
+  }
+
+  // Runs body(c) for c in [0, chunks) on the caller plus up to `helpers` workers.
+  void run(int64_t chunks, int helpers, const std::function<void(int64_t)>& body) {
+    std::lock_guard<std::mutex> lock(mutex_);  // one job at a time
+    body_ = &body;
+    done_.store(0, std::memory_order_relaxed);
+    helpers_allowed_.store(helpers, std::memory_order_relaxed);
+    // The chunk count travels inside the state word, so a late worker can never pair a stale
+    // index with a newer job's bounds; body_ is only read after a successful claim, which
+    // proves the job is still running.
+    const uint64_t gen = (state_.load() >> 32) + 1;
+    state_.store(gen << 32 | static_cast<uint64_t>(chunks) << 16, std::memory_order_release);
+    generation_.fetch_add(1, std::memory_order_release);
+    generation_.notify_all();
+    while (claim(gen)) {
+    }
+    // Wait only for chunks a helper has already claimed.
+    while (done_.load(std::memory_order_acquire) < chunks) std::this_thread::yield();
+  }
+
+ private:
+  // Claims and runs the next chunk of job `gen`; false when none is left (or the job changed).
+  bool claim(uint64_t gen) {
+    uint64_t v = state_.load(std::memory_order_acquire);
+    while (true) {
+      if ((v >> 32) != gen) return false;
+      const uint64_t chunks = (v >> 16) & 0xFFFFu, idx = v & 0xFFFFu;
+      if (idx >= chunks) return false;
+      if (state_.compare_exchange_weak(v, v + 1, std::memory_order_acq_rel)) {
+        (*body_)(static_cast<int64_t>(idx));
+        done_.fetch_add(1, std::memory_order_acq_rel);
+        return true;
+      }
+    }
+  }
+
+  void worker_loop() {
+    uint32_t seen = generation_.load();
+    while (true) {
+      // Spin briefly (the next op usually follows within microseconds), then sleep.
+      int spins = 0;
+      while (generation_.load(std::memory_order_acquire) == seen) {
+        if (++spins > 20000) {
+          generation_.wait(seen);
+          spins = 0;
+        }
+      }
+      seen = generation_.load(std::memory_order_acquire);
+      const uint64_t gen = state_.load(std::memory_order_acquire) >> 32;
+      if (helpers_allowed_.fetch_sub(1, std::memory_order_acq_rel) <= 0) continue;
+      while (claim(gen)) {
+      }
+    }
+  }
+
+  std::mutex mutex_;
+  std::vector<std::thread> workers_;
+  std::atomic<uint64_t> state_{0};  // generation << 32 | chunk count << 16 | next chunk
+  std::atomic<uint32_t> generation_{0};
+  std::atomic<int64_t> done_{0};
+  std::atomic<int> helpers_allowed_{0};
+  const std::function<void(int64_t)>* body_ = nullptr;
+};
+
+thread_local bool t_in_pool_job = false;
+
+// Runs body over chunks on the pool; nested calls (from inside a chunk) run inline.
+void run_chunks(int64_t chunks, const std::function<void(int64_t)>& body) {
+  const int threads = static_cast<int>(std::min<int64_t>(g_threads, chunks));
+  if (threads <= 1 || t_in_pool_job || chunks > 0xFFFF) {
+    for (int64_t c = 0; c < chunks; ++c) body(c);
+    return;
+  }
+  Pool& pool = Pool::instance();
+  pool.resize(g_threads);
+  const std::function<void(int64_t)> guarded = [&](int64_t c) {
+    const bool outer = t_in_pool_job;
+    t_in_pool_job = true;
+    body(c);
+    t_in_pool_job = outer;
+  };
+  pool.run(chunks, threads - 1, guarded);
 }
 
+}  // namespace
+
+void set_num_threads(int threads) { g_threads = std::max(1, threads); }
+
 int num_threads() { return g_threads; }
+int64_t gemm_flops() { return g_gemm_flops.load(); }
+void reset_gemm_flops() { g_gemm_flops.store(0); }
 
 void parallel_for(int64_t n, int64_t grain, const std::function<void(int64_t, int64_t)>& body) {
   if (n <= 0) return;
-  const int threads = static_cast<int>(std::min<int64_t>(g_threads, (n + grain - 1) / grain));
-  if (threads <= 1 || omp_in_parallel()) {
+  grain = std::max<int64_t>(grain, 1);
+  // Chunk boundaries depend only on n and grain, never on the thread count, so the same
+  // elements are always computed together.
+  const int64_t chunk = std::max<int64_t>(grain, (n + 7) / 8);
+  const int64_t chunks = (n + chunk - 1) / chunk;
+  if (chunks == 1) {
     body(0, n);
     return;
   }
-#pragma omp parallel num_threads(threads)
-  {
-    const int64_t t = omp_get_thread_num();
-    const int64_t nt = omp_get_num_threads();
-    const int64_t begin = n * t / nt, end = n * (t + 1) / nt;
-    if (begin < end) body(begin, end);
-  }
+  run_chunks(chunks, [&](int64_t c) { body(c * chunk, std::min(n, (c + 1) * chunk)); });
 }
 
+namespace {
+
+// Below this many FLOPs a GEMM runs on the calling thread.
+constexpr double kParallelGemmFlops = 4e6;
+
 template <class T>
-void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a, const T* b,
-          T* c, bool accumulate) {
-  using Map = Eigen::Map<const MatR<T>>;
-  Eigen::setNbThreads(g_threads);  // a static store; keeps Eigen in step with set_num_threads
-  Eigen::Map<MatR<T>> C(c, m, n);
+using ConstStrided = Eigen::Map<const MatR<T>, 0, Eigen::OuterStride<>>;
+template <class T>
+using Strided = Eigen::Map<MatR<T>, 0, Eigen::OuterStride<>>;
+
+// One single-threaded GEMM on (possibly strided) row-major blocks.
+template <class T>
+void gemm_block(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a,
+                int64_t lda, const T* b, int64_t ldb, T* c, int64_t ldc, bool accumulate) {
+  Strided<T> C(c, m, n, Eigen::OuterStride<>(ldc));
   if (k == 0) {
     if (!accumulate) C.setZero();
     return;
   }
-  const Map A(a, trans_a ? k : m, trans_a ? m : k);
-  const Map B(b, trans_b ? n : k, trans_b ? k : n);
-  // Eigen picks its own thread split from the configured count, deterministically per shape.
+  const ConstStrided<T> A(a, trans_a ? k : m, trans_a ? m : k, Eigen::OuterStride<>(lda));
+  const ConstStrided<T> B(b, trans_b ? n : k, trans_b ? k : n, Eigen::OuterStride<>(ldb));
   auto run = [&](const auto& lhs, const auto& rhs) {
     if (accumulate) {
       C.noalias() += lhs * rhs;
@@ -61,6 +177,37 @@ void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* 
   if (!trans_a && trans_b) run(A, B.transpose());
   if (trans_a && !trans_b) run(A.transpose(), B);
   if (trans_a && trans_b) run(A.transpose(), B.transpose());
+}
+
+}  // namespace
+
+template <class T>
+void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a, const T* b,
+          T* c, bool accumulate) {
+  g_gemm_flops.fetch_add(2 * m * n * k, std::memory_order_relaxed);
+  const int64_t lda = trans_a ? m : k, ldb = trans_b ? k : n;
+  const double flops = 2.0 * static_cast<double>(m) * n * k;
+  if (g_threads <= 1 || t_in_pool_job || flops < kParallelGemmFlops) {
+    gemm_block(trans_a, trans_b, m, n, k, a, lda, b, ldb, c, n, accumulate);
+    return;
+  }
+  // Independent blocks of C instead of Eigen's lock-step parallel GEMM: one join per GEMM, and
+  // dynamic hand-out, so a thread preempted by another process delays only its current block.
+  // Block boundaries depend only on the shape, so results are identical for any thread count.
+  const bool split_rows = m >= n;
+  const int64_t extent = split_rows ? m : n;
+  const int64_t block = std::max<int64_t>(32, ((extent + 7) / 8 + 15) / 16 * 16);
+  const int64_t blocks = (extent + block - 1) / block;
+  run_chunks(blocks, [&](int64_t bi) {
+    const int64_t lo = bi * block, len = std::min(extent, lo + block) - lo;
+    if (split_rows) {
+      const T* ab = trans_a ? a + lo : a + lo * lda;
+      gemm_block(trans_a, trans_b, len, n, k, ab, lda, b, ldb, c + lo * n, n, accumulate);
+    } else {
+      const T* bb = trans_b ? b + lo * ldb : b + lo;
+      gemm_block(trans_a, trans_b, m, len, k, a, lda, bb, ldb, c + lo, n, accumulate);
+    }
+  });
 }
 
 template void gemm<float>(bool, bool, int64_t, int64_t, int64_t, const float*, const float*,

@@ -20,6 +20,10 @@ void parallel_for(int64_t n, int64_t grain, const std::function<void(int64_t, in
 
 // C[m,n] (+)= op(A) * op(B), all row-major and contiguous. op(A) is m x k: A is stored m x k, or
 // k x m when trans_a. op(B) is k x n: B is stored k x n, or n x k when trans_b.
+// GEMM floating-point operations (2*m*n*k per call) since the last reset, for benchmarks.
+int64_t gemm_flops();
+void reset_gemm_flops();
+
 template <class T>
 void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a, const T* b,
           T* c, bool accumulate);

@@ -4,6 +4,7 @@ add_library(histpol_nn
   init.cpp
   layers.cpp
   attention.cpp
+  attention_pool.cpp
   transformer.cpp
   conv.cpp
   positional.cpp

@@ -152,6 +152,13 @@ TEST(OpsGradcheck, AttentionWithPaddingAndCausalMasks) {
                    [&] { return scaled_dot_product_attention(q, ks, vs, Tensor(), true, 0.7); });
 }
 
+TEST(OpsGradcheck, AttentionPoolWithPadding) {
+  Var x = leaf({3, 4, 5}, 42), u = leaf({2, 5}, 43);
+  Tensor pad = u8_mask({3, 4}, {0, 0, 0, 0, 0, 1, 0, 1, 1, 1, 1, 1});  // track 2 fully hidden
+  EXPECT_GRADCHECK((std::vector<Var>{x, u}), [&] { return attention_pool(x, u, Tensor(), 0.6); });
+  EXPECT_GRADCHECK((std::vector<Var>{x, u}), [&] { return attention_pool(x, u, pad, 0.6); });
+}
+
 TEST(OpsGradcheck, Losses) {
   Var p = leaf({3, 4}, 40, -2, 2), t = leaf({3, 4}, 41, -2, 2);
   EXPECT_GRADCHECK((std::vector<Var>{p, t}), [&] { return mse_loss(p, t); });

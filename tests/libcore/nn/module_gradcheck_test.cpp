@@ -4,6 +4,7 @@
 #include <random>
 
 #include "libcore/autograd/gradcheck.hpp"
+#include "libcore/nn/attention_pool.hpp"
 #include "libcore/nn/conv.hpp"
 #include "libcore/nn/init.hpp"
 #include "libcore/nn/positional.hpp"
@@ -62,6 +63,21 @@ TEST_F(ModuleGradcheck, SelfAndCrossAttentionWithMasks) {
   expect_module_gradcheck(mha, {x, mem}, [&] { return mha.forward(x, mem, mem, pad); });
   Var val = input({2, 5, 4}, 7);
   expect_module_gradcheck(mha, {x, mem, val}, [&] { return mha.forward(x, mem, val); });
+}
+
+TEST_F(ModuleGradcheck, AttentionPoolMatchesMultiheadAttentionAndItsGradients) {
+  AttentionPool pool(6, 2);
+  pool.attn.in_proj_bias.data().copy_from(input({18}, 20).data());  // nonzero biases
+  Var x = input({3, 5, 6}, 21);
+  Tensor pad = Tensor::from_values({3, 5}, {0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 1, 0, 0, 0, 0},
+                                   DType::kU8);
+  // The collapsed form must equal plain cross-attention from the expanded query.
+  Var q = ag::expand(ag::reshape(pool.query, {1, 1, 6}), {3, 1, 6});
+  const auto expected = pool.attn.forward(q, x, x, pad).data().to_vector();
+  const auto got = pool.forward(x, pad).data().to_vector();
+  ASSERT_EQ(got.size(), expected.size());
+  for (size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], expected[i], 1e-12);
+  expect_module_gradcheck(pool, {x}, [&] { return pool.forward(x, pad); });
 }
 
 TEST_F(ModuleGradcheck, TransformerLayersPreAndPostNorm) {

@@ -1,0 +1,4 @@
+# The training-step benchmark of docs/benchmarks.md ("Autograd training step").
+add_executable(bench_autograd bench_train_step.cpp bench_models.cpp)
+target_link_libraries(bench_autograd PRIVATE histpol_optim)
+target_compile_options(bench_autograd PRIVATE $<$<CONFIG:Release>:-O3>)
