@@ -14,6 +14,7 @@ add_library(histpol_autograd
   ops_misc.cpp
   ops_attention.cpp
   ops_attention_pool.cpp
+  ops_mha.cpp
   ops_loss.cpp
   gradcheck.cpp
 )

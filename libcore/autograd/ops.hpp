@@ -119,6 +119,16 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
                                  const Tensor& key_padding_mask = Tensor(), bool causal = false,
                                  double scale = 0.0);
 
+// Multi-head attention on head-interleaved projections, with no head split or merge copies:
+// head h of the queries is columns [q_col + h*D, q_col + (h+1)*D) of q [B, Lq, *], likewise
+// for k and v [B, Lk, *], which may be one packed Var (e.g. the fused QKV projection, with
+// q_col 0, k_col d, v_col 2d). Returns [B, Lq, H*D] with heads merged, ready for the output
+// projection. Masks, scale and the all-hidden rule are those of scaled_dot_product_attention.
+Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_col, const Var& v,
+                         int64_t v_col, int64_t heads, int64_t head_dim,
+                         const Tensor& key_padding_mask = Tensor(), bool causal = false,
+                         double scale = 0.0);
+
 // Attention pooling with one query per head, in the collapsed form the track encoder allows
 // (the key projection folded into u = W_k^T q per head; values averaged before projection):
 // alpha[t, :, h] = softmax_i(scale * x[t, i] . u[h]) over unmasked i, out[t, h] =

@@ -92,17 +92,17 @@ Var layer_norm(const Var& x, const Var& weight, const Var& bias, double eps) {
           }
         });
       });
-      // Weight and bias gradients: columns in parallel, rows in a fixed order (deterministic).
+      // Weight and bias gradients: column blocks in parallel, rows in a fixed order
+      // (deterministic), each row's block read contiguously.
       auto column_sums = [&](size_t input, bool with_xhat) {
         write_grad<T>(n, input, Shape{d}, [&](T* dp, bool acc) {
           parallel_for(d, 64, [&](int64_t b, int64_t e) {
-            for (int64_t j = b; j < e; ++j) {
-              T s = 0;
-              for (int64_t r = 0; r < rows; ++r) {
-                const T gv = pg[r * d + j];
-                s += with_xhat ? gv * (px[r * d + j] - ps[2 * r]) * ps[2 * r + 1] : gv;
-              }
-              dp[j] = acc ? dp[j] + s : s;
+            if (!acc) std::fill(dp + b, dp + e, T(0));
+            for (int64_t r = 0; r < rows; ++r) {
+              const T* gr = pg + r * d;
+              const T* xr = px + r * d;
+              const T mu = ps[2 * r], rs = ps[2 * r + 1];
+              for (int64_t j = b; j < e; ++j) dp[j] += with_xhat ? gr[j] * (xr[j] - mu) * rs : gr[j];
             }
           });
         });

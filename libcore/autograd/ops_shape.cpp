@@ -29,9 +29,20 @@ Tensor gather_strided(const Tensor& src, const Shape& shape, const std::vector<i
     std::memcpy(po, ps + base * es, es);
     return out;
   }
-  detail::for_each_broadcast(shape, strides, zero, [&](int64_t o, int64_t i, int64_t) {
-    std::memcpy(po + o * es, ps + (base + i) * es, es);
-  });
+  // Typed copies for the common element sizes: a per-element memcpy of unknown size is slow.
+  auto walk = [&]<class E>() {
+    const E* s = reinterpret_cast<const E*>(ps) + base;
+    E* d = reinterpret_cast<E*>(po);
+    detail::for_each_broadcast(shape, strides, zero,
+                               [&](int64_t o, int64_t i, int64_t) { d[o] = s[i]; });
+  };
+  if (es == 4) {
+    walk.template operator()<uint32_t>();
+  } else if (es == 8) {
+    walk.template operator()<uint64_t>();
+  } else {
+    walk.template operator()<uint8_t>();
+  }
   return out;
 }
 
@@ -199,9 +210,16 @@ Var slice(const Var& a, int64_t dim, int64_t start, int64_t end, int64_t step) {
     const char* pg = static_cast<const char*>(g.raw());
     char* px = static_cast<char*>(gx.raw());
     if (g.numel() > 0) {
-      detail::for_each_broadcast(out_shape, strides, zero, [&](int64_t o, int64_t i, int64_t) {
-        std::memcpy(px + (base + i) * es, pg + o * es, es);
-      });
+      if (es == 4) {
+        const auto* s = reinterpret_cast<const uint32_t*>(pg);
+        auto* d = reinterpret_cast<uint32_t*>(px) + base;
+        detail::for_each_broadcast(out_shape, strides, zero,
+                                   [&](int64_t o, int64_t i, int64_t) { d[i] = s[o]; });
+      } else {
+        detail::for_each_broadcast(out_shape, strides, zero, [&](int64_t o, int64_t i, int64_t) {
+          std::memcpy(px + (base + i) * es, pg + o * es, es);
+        });
+      }
     }
     n.add_grad(0, gx);
   });

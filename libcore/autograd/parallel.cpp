@@ -4,6 +4,8 @@
 // Eigen's own GEMM threading is never used: gemm() below splits work itself.
 #define EIGEN_DONT_PARALLELIZE
 #include <Eigen/Core>
+#include <malloc.h>
+
 #include <algorithm>
 #include <atomic>
 #include <mutex>
@@ -181,9 +183,21 @@ void gemm_block(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, con
 
 }  // namespace
 
+// Eigen takes its packing buffers from malloc on every product. glibc serves blocks above its
+// mmap threshold with fresh mmap()s, and returns freed heap tops to the kernel; both make each
+// GEMM page-fault its buffers in again. Keep such memory in the heap instead.
+void keep_gemm_buffers_in_heap() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 512 << 20);
+  });
+}
+
 template <class T>
 void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a, const T* b,
           T* c, bool accumulate) {
+  keep_gemm_buffers_in_heap();
   g_gemm_flops.fetch_add(2 * m * n * k, std::memory_order_relaxed);
   const int64_t lda = trans_a ? m : k, ldb = trans_b ? k : n;
   const double flops = 2.0 * static_cast<double>(m) * n * k;
@@ -210,6 +224,18 @@ void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* 
   });
 }
 
+template <class T>
+void gemm_strided(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a,
+                  int64_t lda, const T* b, int64_t ldb, T* c, int64_t ldc, bool accumulate) {
+  keep_gemm_buffers_in_heap();
+  g_gemm_flops.fetch_add(2 * m * n * k, std::memory_order_relaxed);
+  gemm_block(trans_a, trans_b, m, n, k, a, lda, b, ldb, c, ldc, accumulate);
+}
+
+template void gemm_strided<float>(bool, bool, int64_t, int64_t, int64_t, const float*, int64_t,
+                                  const float*, int64_t, float*, int64_t, bool);
+template void gemm_strided<double>(bool, bool, int64_t, int64_t, int64_t, const double*,
+                                   int64_t, const double*, int64_t, double*, int64_t, bool);
 template void gemm<float>(bool, bool, int64_t, int64_t, int64_t, const float*, const float*,
                           float*, bool);
 template void gemm<double>(bool, bool, int64_t, int64_t, int64_t, const double*, const double*,

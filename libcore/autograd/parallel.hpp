@@ -28,4 +28,10 @@ template <class T>
 void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a, const T* b,
           T* c, bool accumulate);
 
+// The same on strided row-major blocks (leading dimensions lda, ldb, ldc), on the calling
+// thread only: for small products inside a parallel_for body.
+template <class T>
+void gemm_strided(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a,
+                  int64_t lda, const T* b, int64_t ldb, T* c, int64_t ldc, bool accumulate);
+
 }  // namespace histpol::ag

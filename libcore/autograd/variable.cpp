@@ -14,16 +14,23 @@ NoGradGuard::~NoGradGuard() { t_grad_enabled = previous_; }
 
 void accumulate_grad(GradNode& node, Tensor g) {
   if (!node.grad.defined()) {
-    // Adopt a temporary nobody else sees; copy anything shared (e.g. a grad passed to two
-    // inputs) so that later in-place accumulation cannot alias.
-    node.grad = g.shares_storage_alone() ? std::move(g) : g.clone();
+    node.grad = std::move(g);
     return;
   }
   if (node.grad.numel() != g.numel()) {
     throw Error("gradient of shape " + shape_str(g.shape()) + " added to " +
                 shape_str(node.grad.shape()));
   }
-  node.grad.add_(g);
+  if (node.grad_writable()) {
+    node.grad.add_(g);
+  } else if (g.shares_storage_alone()) {
+    g.add_(node.grad);  // out of place, reusing the temporary
+    node.grad = g.reshape(node.grad.shape());
+  } else {
+    Tensor sum = node.grad.clone();
+    sum.add_(g);
+    node.grad = std::move(sum);
+  }
 }
 
 void GradNode::add_grad(size_t i, Tensor g) {
@@ -46,10 +53,16 @@ void Var::set_grad_buffer(Tensor g) {
                 shape_str(data_.shape()));
   }
   node_->grad = g.reshape(data_.shape());
+  node_->grad_is_buffer = true;
 }
 
 void Var::zero_grad() {
-  if (node_ && node_->grad.defined()) node_->grad.fill(0.0);
+  if (!node_ || !node_->grad.defined()) return;
+  if (node_->grad_writable()) {
+    node_->grad.fill(0.0);
+  } else {
+    node_->grad = Tensor::zeros(node_->grad.shape(), node_->grad.dtype());  // copy-on-write
+  }
 }
 
 void Var::backward(bool retain_graph) const {
@@ -79,7 +92,7 @@ void Var::backward(const Tensor& seed, bool retain_graph) const {
     }
   }
   NoGradGuard no_grad;  // backward closures build no graph of their own
-  accumulate_grad(*node_, seed.clone());
+  accumulate_grad(*node_, seed.clone());  // the caller keeps its seed
   for (auto it = order.rbegin(); it != order.rend(); ++it) {
     GradNode* node = it->get();
     if (!node->backward || !node->grad.defined()) continue;

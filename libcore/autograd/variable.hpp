@@ -21,14 +21,22 @@ struct GradNode {
   Tensor grad;                       // accumulated d(loss)/d(output); undefined until reached
   std::vector<GradNodePtr> inputs;   // null where an input needs no gradient
   BackwardFn backward;               // empty for leaves
+  bool grad_is_buffer = false;       // grad is a caller-owned buffer: always accumulate in place
 
   bool needs(size_t i) const { return i < inputs.size() && inputs[i] != nullptr; }
-  // Adds `g` (shape of input i's data) into input i's gradient. Takes ownership of `g`'s
-  // storage when nothing else shares it, so the first contribution costs no copy.
+  // Adds `g` (shape of input i's data) into input i's gradient; see accumulate_grad.
   void add_grad(size_t i, Tensor g);
+  // True when this node's gradient may be written in place (it is defined and nobody else
+  // shares its storage, or it is a dedicated buffer).
+  bool grad_writable() const {
+    return grad.defined() && (grad_is_buffer || grad.shares_storage_alone());
+  }
 };
 
-// Adds `g` into `node.grad`, allocating or adopting it on first use.
+// Adds `g` into `node.grad`. The first contribution is adopted without a copy, even if its
+// storage is shared (e.g. one gradient passed unchanged to both operands of an add): shared
+// gradients are copy-on-write, so a later contribution then goes out of place instead of
+// corrupting the other sharer.
 void accumulate_grad(GradNode& node, Tensor g);
 
 class Var {
@@ -98,13 +106,13 @@ template <class T, class Write>
 void write_grad(GradNode& n, size_t i, const Shape& shape, Write write) {
   if (!n.needs(i)) return;
   GradNode& in = *n.inputs[i];
-  if (in.grad.defined()) {
+  if (in.grad_writable()) {
     write(in.grad.template data<T>(), true);
     return;
   }
   Tensor g = Tensor::empty(shape, dtype_of<T>());
   write(g.template data<T>(), false);
-  in.grad = std::move(g);
+  accumulate_grad(in, std::move(g));
 }
 
 }  // namespace histpol::ag

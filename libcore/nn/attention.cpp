@@ -21,11 +21,6 @@ MultiheadAttention::MultiheadAttention(int64_t embed_dim, int64_t num_heads, boo
   }
 }
 
-Var MultiheadAttention::split_heads(const Var& x) const {
-  const int64_t B = x.size(0), L = x.size(1);
-  return ag::permute(ag::reshape(x, {B, L, num_heads_, embed_dim_ / num_heads_}), {0, 2, 1, 3});
-}
-
 Var MultiheadAttention::forward(const Var& query, const Var& key, const Var& value,
                                 const Tensor& key_padding_mask, bool causal) const {
   const int64_t d = embed_dim_, H = num_heads_, dh = d / H;
@@ -35,41 +30,33 @@ Var MultiheadAttention::forward(const Var& query, const Var& key, const Var& val
                 ag::shape_str(key.shape()) + ", value " + ag::shape_str(value.shape()) +
                 " must be [B, L, " + std::to_string(d) + "]");
   }
-  const int64_t B = query.size(0), Lq = query.size(1), Lk = key.size(1);
   auto rows = [&](int64_t begin, int64_t end) {  // a slice of the packed projection
     return std::pair<Var, Var>{
         ag::slice(in_proj_weight, 0, begin * d, end * d),
         in_proj_bias.defined() ? ag::slice(in_proj_bias, 0, begin * d, end * d) : Var()};
   };
-  Var q, k, v;
   const bool self_attention = query.data().raw() == key.data().raw() &&
                               key.data().raw() == value.data().raw() &&
                               query.node() == key.node() && key.node() == value.node();
+  Var o;
   if (self_attention) {
-    // One GEMM for all three projections, then one permute to [3, B, H, L, dh].
+    // One GEMM for all three projections; heads are read in place from the packed result.
     Var qkv = ag::linear(query, in_proj_weight, in_proj_bias);
-    Var heads = ag::permute(ag::reshape(qkv, {B, Lq, 3, H, dh}), {2, 0, 3, 1, 4});
-    q = ag::reshape(ag::slice(heads, 0, 0, 1), {B, H, Lq, dh});
-    k = ag::reshape(ag::slice(heads, 0, 1, 2), {B, H, Lq, dh});
-    v = ag::reshape(ag::slice(heads, 0, 2, 3), {B, H, Lq, dh});
+    o = ag::multi_head_attention(qkv, 0, qkv, d, qkv, 2 * d, H, dh, key_padding_mask, causal);
   } else {
     auto [wq, bq] = rows(0, 1);
-    q = split_heads(ag::linear(query, wq, bq));
+    Var q = ag::linear(query, wq, bq);
     if (key.data().raw() == value.data().raw() && key.node() == value.node()) {
       auto [wkv, bkv] = rows(1, 3);
       Var kv = ag::linear(key, wkv, bkv);
-      Var heads = ag::permute(ag::reshape(kv, {B, Lk, 2, H, dh}), {2, 0, 3, 1, 4});
-      k = ag::reshape(ag::slice(heads, 0, 0, 1), {B, H, Lk, dh});
-      v = ag::reshape(ag::slice(heads, 0, 1, 2), {B, H, Lk, dh});
+      o = ag::multi_head_attention(q, 0, kv, 0, kv, d, H, dh, key_padding_mask, causal);
     } else {
       auto [wk, bk] = rows(1, 2);
       auto [wv, bv] = rows(2, 3);
-      k = split_heads(ag::linear(key, wk, bk));
-      v = split_heads(ag::linear(value, wv, bv));
+      o = ag::multi_head_attention(q, 0, ag::linear(key, wk, bk), 0, ag::linear(value, wv, bv), 0,
+                                   H, dh, key_padding_mask, causal);
     }
   }
-  Var o = ag::scaled_dot_product_attention(q, k, v, key_padding_mask, causal);
-  o = ag::reshape(ag::permute(o, {0, 2, 1, 3}), {B, Lq, d});
   return out_proj.forward(o);
 }
 

@@ -24,7 +24,6 @@ class MultiheadAttention : public Module {
   Linear out_proj;
 
  private:
-  Var split_heads(const Var& x) const;  // [B, L, d] -> [B, H, L, d/H]
   int64_t embed_dim_, num_heads_;
 };
 

@@ -152,6 +152,25 @@ TEST(OpsGradcheck, AttentionWithPaddingAndCausalMasks) {
                    [&] { return scaled_dot_product_attention(q, ks, vs, Tensor(), true, 0.7); });
 }
 
+TEST(OpsGradcheck, MultiHeadAttentionOnPackedAndSeparateProjections) {
+  // Packed QKV [B, L, 3*H*D] (self-attention) and separate q with packed kv (cross-attention).
+  Var qkv = leaf({2, 3, 12}, 44), q = leaf({2, 4, 5}, 45), kv = leaf({2, 3, 8}, 46);
+  Tensor pad = u8_mask({2, 3}, {0, 0, 1, 0, 1, 0});
+  EXPECT_GRADCHECK((std::vector<Var>{qkv}),
+                   [&] { return multi_head_attention(qkv, 0, qkv, 4, qkv, 8, 2, 2, pad, true); });
+  EXPECT_GRADCHECK((std::vector<Var>{q, kv}),
+                   [&] { return multi_head_attention(q, 1, kv, 0, kv, 4, 2, 2, pad); });
+  // Same values as the [B, H, L, D] op on explicitly split heads.
+  auto heads = [](const Var& x, int64_t col) {
+    return permute(reshape(slice(x, 2, col, col + 4), {2, x.size(1), 2, 2}), {0, 2, 1, 3});
+  };
+  Var ref = scaled_dot_product_attention(heads(qkv, 0), heads(qkv, 4), heads(qkv, 8), pad, true);
+  ref = reshape(permute(ref, {0, 2, 1, 3}), {2, 3, 4});
+  const auto got = multi_head_attention(qkv, 0, qkv, 4, qkv, 8, 2, 2, pad, true).data().to_vector();
+  const auto want = ref.data().to_vector();
+  for (size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], want[i], 1e-12);
+}
+
 TEST(OpsGradcheck, AttentionPoolWithPadding) {
   Var x = leaf({3, 4, 5}, 42), u = leaf({2, 5}, 43);
   Tensor pad = u8_mask({3, 4}, {0, 0, 0, 0, 0, 1, 0, 1, 1, 1, 1, 1});  // track 2 fully hidden
