@@ -27,19 +27,32 @@ Geometry make_geometry(const Shape& x, int64_t kh, int64_t kw, int64_t sh, int64
 }
 
 // col[(n, oh, ow), (c, kh, kw)] = x[n, c, oh*s - p + kh, ow*s - p + kw] (0 outside).
+// Windows fully inside the image (all but a border ring) copy rows without bounds checks.
 template <class T>
 void im2col(const Geometry& g, const T* x, T* col) {
   const int64_t ckk = g.C * g.KH * g.KW;
   parallel_for(g.N * g.OH, 1, [&](int64_t b, int64_t e) {
     for (int64_t r = b; r < e; ++r) {
       const int64_t n = r / g.OH, oh = r % g.OH;
+      const int64_t h0 = oh * g.SH - g.PH;
+      const bool rows_inside = h0 >= 0 && h0 + g.KH <= g.H;
       for (int64_t ow = 0; ow < g.OW; ++ow) {
         T* row = col + ((n * g.OH + oh) * g.OW + ow) * ckk;
+        const int64_t w0 = ow * g.SW - g.PW;
+        if (rows_inside && w0 >= 0 && w0 + g.KW <= g.W) {
+          for (int64_t c = 0; c < g.C; ++c) {
+            const T* src = x + ((n * g.C + c) * g.H + h0) * g.W + w0;
+            for (int64_t i = 0; i < g.KH; ++i, src += g.W) {
+              for (int64_t j = 0; j < g.KW; ++j) *row++ = src[j];
+            }
+          }
+          continue;
+        }
         for (int64_t c = 0; c < g.C; ++c) {
           for (int64_t i = 0; i < g.KH; ++i) {
-            const int64_t h = oh * g.SH - g.PH + i;
+            const int64_t h = h0 + i;
             for (int64_t j = 0; j < g.KW; ++j) {
-              const int64_t w = ow * g.SW - g.PW + j;
+              const int64_t w = w0 + j;
               const bool inside = h >= 0 && h < g.H && w >= 0 && w < g.W;
               *row++ = inside ? x[((n * g.C + c) * g.H + h) * g.W + w] : T(0);
             }
@@ -58,13 +71,25 @@ void col2im(const Geometry& g, const T* col, T* dx) {
   parallel_for(g.N, 1, [&](int64_t b, int64_t e) {
     for (int64_t n = b; n < e; ++n) {
       for (int64_t oh = 0; oh < g.OH; ++oh) {
+        const int64_t h0 = oh * g.SH - g.PH;
+        const bool rows_inside = h0 >= 0 && h0 + g.KH <= g.H;
         for (int64_t ow = 0; ow < g.OW; ++ow) {
           const T* row = col + ((n * g.OH + oh) * g.OW + ow) * ckk;
+          const int64_t w0 = ow * g.SW - g.PW;
+          if (rows_inside && w0 >= 0 && w0 + g.KW <= g.W) {
+            for (int64_t c = 0; c < g.C; ++c) {
+              T* dst = dx + ((n * g.C + c) * g.H + h0) * g.W + w0;
+              for (int64_t i = 0; i < g.KH; ++i, dst += g.W) {
+                for (int64_t j = 0; j < g.KW; ++j) dst[j] += *row++;
+              }
+            }
+            continue;
+          }
           for (int64_t c = 0; c < g.C; ++c) {
             for (int64_t i = 0; i < g.KH; ++i) {
-              const int64_t h = oh * g.SH - g.PH + i;
+              const int64_t h = h0 + i;
               for (int64_t j = 0; j < g.KW; ++j, ++row) {
-                const int64_t w = ow * g.SW - g.PW + j;
+                const int64_t w = w0 + j;
                 if (h >= 0 && h < g.H && w >= 0 && w < g.W) {
                   dx[((n * g.C + c) * g.H + h) * g.W + w] += *row;
                 }

@@ -67,12 +67,17 @@ TEST(OpsForward, DropoutIsSeededAndUnbiased) {
 }
 
 TEST(OpsForward, ResultsAreBitIdenticalAcrossRunsAndThreadCounts) {
+  // Large enough that GEMMs and element-wise loops are split into parallel chunks.
   auto run = [] {
-    Var x(random_tensor({64, 96}, 5, -1, 1, DType::kF32), true);
-    Var w(random_tensor({128, 96}, 6, -1, 1, DType::kF32), true);
+    Var x(random_tensor({512, 96}, 5, -1, 1, DType::kF32), true);
+    Var w(random_tensor({384, 96}, 6, -1, 1, DType::kF32), true);
     Var y = layer_norm(gelu(linear(x, w, Var())), Var(), Var());
-    sum(softmax(y) * y).backward();
-    return w.grad().to_vector();
+    Var qkv = reshape(y, {8, 64, 384});
+    Var o = multi_head_attention(qkv, 0, qkv, 128, qkv, 256, 4, 32, Tensor(), true);
+    sum(softmax(o) * o).backward();
+    std::vector<double> out = w.grad().to_vector();
+    for (double v : x.grad().to_vector()) out.push_back(v);
+    return out;
   };
   const auto first = run();
   EXPECT_EQ(run(), first);
@@ -80,7 +85,8 @@ TEST(OpsForward, ResultsAreBitIdenticalAcrossRunsAndThreadCounts) {
   const auto one = run();
   set_num_threads(2);
   EXPECT_EQ(run(), first);
-  EXPECT_EQ(one.size(), first.size());
+  // Chunk boundaries never depend on the thread count, so even 1 vs 2 threads agree bitwise.
+  EXPECT_EQ(one, first);
 }
 
 TEST(OpsForward, ShapeErrorsAreReported) {
