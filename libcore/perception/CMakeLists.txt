@@ -1,0 +1,20 @@
+# perception: object-centric 3D point tracking — object selection (prompts with GrabCut, automatic
+# table-top clustering, ground-truth masks), point sampling, the tracker (3D / 2D / EE variants,
+# online and offline) and the `histpol track` stage.
+find_package(Ceres REQUIRED)
+find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search sample_consensus segmentation filters)
+add_library(histpol_perception
+  rigid_fit.cpp
+  point_sampling.cpp
+  object_selection.cpp
+  auto_objects.cpp
+  point_tracker.cpp
+  track_file.cpp
+  track_stage.cpp
+)
+target_link_libraries(histpol_perception PUBLIC histpol_geometry histpol_store histpol_safetensors histpol_base
+  Ceres::ceres opencv_core opencv_imgproc opencv_video opencv_features2d opencv_imgcodecs opencv_videoio
+  ${PCL_LIBRARIES} nlohmann_json::nlohmann_json)
+target_include_directories(histpol_perception PUBLIC ${PCL_INCLUDE_DIRS})
+target_compile_definitions(histpol_perception PUBLIC ${PCL_DEFINITIONS})
+histpol_cli_library(histpol_perception)

@@ -1,0 +1,338 @@
+// Lucas-Kanade + depth + per-object robust rigid motion.
+#include "libcore/perception/point_tracker.hpp"
+
+#include <algorithm>
+#include <random>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "libcore/base/error.hpp"
+
+namespace histpol::perception {
+namespace {
+
+struct ObjectState {
+  std::string name;
+  std::vector<Eigen::Vector3d> model;  // base-frame positions at frame 0; [0, K) are the queries
+  std::vector<cv::Point2f> px;         // current image positions
+  std::vector<uint8_t> locked;         // LK currently follows the point
+  int num_queries = 0;
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();       // frame-0 base -> current base
+  Eigen::Matrix4d velocity = Eigen::Matrix4d::Identity();  // last frame-to-frame motion
+  std::vector<Eigen::Vector3d> last_2d_points;           // 2D variant: last lifted positions
+  int lost_frames = 0;                                   // frames since the motion was last fitted
+};
+
+double depth_at(const cv::Mat& depth, double u, double v, double scale) {
+  const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(v));
+  double values[9];
+  int n = 0;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int xx = x + dx, yy = y + dy;
+      if (xx < 0 || yy < 0 || xx >= depth.cols || yy >= depth.rows) continue;
+      const uint16_t d = depth.at<uint16_t>(yy, xx);
+      if (d) values[n++] = d / scale;
+    }
+  if (n == 0) return 0;
+  std::nth_element(values, values + n / 2, values + n);
+  return values[n / 2];
+}
+
+}  // namespace
+
+const char* tracker_name(TrackerKind kind) {
+  switch (kind) {
+    case TrackerKind::k3d: return "3d";
+    case TrackerKind::k2d: return "2d";
+    case TrackerKind::kEndEffector: return "ee";
+  }
+  return "?";
+}
+
+TrackerKind parse_tracker(const std::string& name) {
+  if (name == "3d") return TrackerKind::k3d;
+  if (name == "2d") return TrackerKind::k2d;
+  if (name == "ee") return TrackerKind::kEndEffector;
+  throw Error("unknown tracker '" + name + "'", ErrorContext{"", {}, "tracker", "use 3d, 2d or ee"});
+}
+
+struct OnlineTracker::State {
+  TrackerOptions opt;
+  geometry::PinholeCamera cam;
+  double depth_scale;
+  std::vector<ObjectState> objects;
+  std::vector<cv::Mat> prev_pyramid;
+  int frames = 0;
+
+  Eigen::Vector3d lift(const cv::Point2f& p, double z, const Eigen::Matrix4d& T_base_cam) const {
+    return geometry::transform_point(T_base_cam, cam.backproject(p.x, p.y, z));
+  }
+
+  std::vector<cv::Mat> pyramid(const cv::Mat& color) const {
+    cv::Mat gray;
+    cv::cvtColor(color, gray, cv::COLOR_BGR2GRAY);
+    std::vector<cv::Mat> pyr;
+    cv::buildOpticalFlowPyramid(gray, pyr, cv::Size(opt.lk_window_px, opt.lk_window_px), opt.lk_levels);
+    return pyr;
+  }
+
+  FrameTracks output(const TrackerFrame& f) {
+    FrameTracks out;
+    const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+    for (ObjectState& o : objects) {
+      std::vector<Eigen::Vector3d> base, camera;
+      std::vector<uint8_t> vis;
+      for (int i = 0; i < o.num_queries; ++i) {
+        Eigen::Vector3d X;
+        uint8_t visible = 0;
+        if (opt.kind == TrackerKind::kEndEffector) {
+          X = geometry::transform_point(pose7_to_matrix(f.tcp), opt.ee_points_tcp[static_cast<size_t>(i)]);
+          visible = 1;
+        } else if (opt.kind == TrackerKind::k2d) {
+          X = o.last_2d_points[static_cast<size_t>(i)];
+          visible = o.locked[static_cast<size_t>(i)];
+        } else {
+          X = geometry::transform_point(o.T, o.model[static_cast<size_t>(i)]);
+          const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, X);
+          if (Xc.z() > 0 && o.lost_frames == 0) {
+            const Eigen::Vector2d uv = cam.project(Xc);
+            if (cam.in_image(uv)) {
+              const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
+              visible = d > 0 && std::abs(d - Xc.z()) < opt.visibility_depth_m;
+            }
+          }
+        }
+        base.push_back(X);
+        camera.push_back(geometry::transform_point(T_cam_base, X));
+        vis.push_back(visible);
+      }
+      out.points_base.push_back(std::move(base));
+      out.points_cam.push_back(std::move(camera));
+      out.visible.push_back(std::move(vis));
+    }
+    return out;
+  }
+
+  void track_lk(const std::vector<cv::Mat>& cur, std::vector<cv::Point2f>& from, std::vector<cv::Point2f>& to,
+                std::vector<uint8_t>& ok) const {
+    if (from.empty()) return;
+    std::vector<uint8_t> status, back_status;
+    std::vector<float> err;
+    const cv::Size win(opt.lk_window_px, opt.lk_window_px);
+    const cv::TermCriteria term(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
+    cv::calcOpticalFlowPyrLK(prev_pyramid, cur, from, to, status, err, win, opt.lk_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
+    std::vector<cv::Point2f> back = from;
+    cv::calcOpticalFlowPyrLK(cur, prev_pyramid, to, back, back_status, err, win, opt.lk_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
+    ok.resize(from.size());
+    for (size_t i = 0; i < from.size(); ++i) {
+      const cv::Point2f d = back[i] - from[i];
+      ok[i] = status[i] && back_status[i] && d.dot(d) < opt.fb_max_px * opt.fb_max_px && to[i].x >= 0 && to[i].y >= 0 &&
+              to[i].x <= cam.width - 1 && to[i].y <= cam.height - 1;
+    }
+  }
+
+  // Picks the object's motion among the prediction and RANSAC hypotheses from Lucas-Kanade
+  // correspondences (fast manipulations outrun any prediction), then refines it with Ceres.
+  void update_3d(ObjectState& o, const std::vector<cv::Point2f>& tracked, const std::vector<uint8_t>& ok,
+                 const TrackerFrame& f, const Eigen::Matrix4d& T_pred, uint64_t seed) {
+    std::vector<Eigen::Vector3d> model, observed;
+    std::vector<size_t> index;
+    for (size_t i = 0; i < o.model.size(); ++i) {
+      if (!ok[i]) continue;
+      const double z = depth_at(f.depth, tracked[i].x, tracked[i].y, depth_scale);
+      if (z <= 0) continue;
+      model.push_back(o.model[i]);
+      observed.push_back(lift(tracked[i], z, f.T_base_cam));
+      index.push_back(i);
+    }
+    auto count_inliers = [&](const Eigen::Matrix4d& T) {
+      int n = 0;
+      for (size_t j = 0; j < model.size(); ++j) n += (geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m;
+      return n;
+    };
+    Eigen::Matrix4d best = T_pred;
+    int best_count = count_inliers(T_pred);
+    if (const int hold = count_inliers(o.T); hold > best_count) best = o.T, best_count = hold;
+    if (static_cast<int>(model.size()) >= opt.min_inliers && best_count < static_cast<int>(model.size()) * 9 / 10) {
+      std::mt19937_64 rng(seed);
+      std::uniform_int_distribution<size_t> pick(0, model.size() - 1);
+      for (int it = 0; it < opt.ransac_iterations; ++it) {
+        const size_t a = pick(rng), b = pick(rng), c = pick(rng);
+        if (a == b || b == c || a == c) continue;
+        if ((model[a] - model[b]).norm() < 0.01 || (model[a] - model[c]).norm() < 0.01) continue;
+        const Eigen::Matrix4d T = kabsch({model[a], model[b], model[c]}, {observed[a], observed[b], observed[c]});
+        // Objects do not teleport: reject motions beyond a plausible per-frame step.
+        if ((T.topRightCorner<3, 1>() - o.T.topRightCorner<3, 1>()).norm() > opt.max_step_m + 1.0) continue;
+        const int n = count_inliers(T);
+        if (n > best_count) best = T, best_count = n;
+      }
+    }
+    Eigen::Matrix4d T_new = o.T;
+    std::vector<uint8_t> inlier(model.size(), 0);
+    bool fitted = false;
+    if (best_count >= opt.min_inliers && best_count * 10 >= static_cast<int>(model.size()) * 3) {
+      std::vector<Eigen::Vector3d> m2, o2;
+      for (size_t j = 0; j < model.size(); ++j)
+        if ((geometry::transform_point(best, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
+      T_new = fit_rigid(m2, o2, best, opt.fit).T;
+      for (size_t j = 0; j < model.size(); ++j)
+        inlier[j] = (geometry::transform_point(T_new, model[j]) - observed[j]).norm() < opt.inlier_m;
+      const double step = (geometry::transform_point(T_new, o.model[0]) - geometry::transform_point(o.T, o.model[0])).norm();
+      fitted = step < opt.max_step_m;
+    }
+    if (!fitted) {
+      // Occluded or ambiguous: hold the last pose rather than extrapolate into the unknown.
+      T_new = o.T;
+      std::fill(inlier.begin(), inlier.end(), 0);
+    }
+    o.lost_frames = fitted ? 0 : o.lost_frames + 1;
+    o.velocity = fitted ? Eigen::Matrix4d(T_new * rigid_inverse(o.T)) : Eigen::Matrix4d::Identity();
+    o.T = T_new;
+    // Inliers follow Lucas-Kanade; everything else is re-seeded at its predicted position so it
+    // can be re-acquired when it comes back into view.
+    const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+    std::fill(o.locked.begin(), o.locked.end(), 0);
+    for (size_t j = 0; j < index.size(); ++j)
+      if (inlier[j]) o.locked[index[j]] = 1, o.px[index[j]] = tracked[index[j]];
+    for (size_t i = 0; i < o.model.size(); ++i) {
+      if (o.locked[i]) continue;
+      const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, geometry::transform_point(o.T, o.model[i]));
+      if (Xc.z() <= 0) continue;
+      const Eigen::Vector2d uv = cam.project(Xc);
+      o.px[i] = cv::Point2f(static_cast<float>(std::clamp(uv.x(), 0.0, cam.width - 1.0)),
+                            static_cast<float>(std::clamp(uv.y(), 0.0, cam.height - 1.0)));
+    }
+  }
+};
+
+OnlineTracker::OnlineTracker(const TrackerOptions& options, const geometry::PinholeCamera& camera, double depth_scale)
+    : s_(std::make_unique<State>()) {
+  s_->opt = options;
+  s_->cam = camera;
+  s_->depth_scale = depth_scale;
+}
+OnlineTracker::~OnlineTracker() = default;
+OnlineTracker::OnlineTracker(OnlineTracker&&) noexcept = default;
+
+int OnlineTracker::frames_seen() const { return s_->frames; }
+
+std::vector<std::string> OnlineTracker::object_names() const {
+  std::vector<std::string> names;
+  for (const auto& o : s_->objects) names.push_back(o.name);
+  return names;
+}
+
+FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQuery>& objects) {
+  State& s = *s_;
+  s.objects.clear();
+  s.frames = 1;
+  if (f.color_bgr.cols != s.cam.width || f.color_bgr.rows != s.cam.height)
+    throw Error("frame size differs from the camera's", ErrorContext{"", 0, "color", {}});
+  if (s.opt.kind == TrackerKind::kEndEffector) {
+    ObjectState o;
+    o.name = "end_effector";
+    o.num_queries = static_cast<int>(s.opt.ee_points_tcp.size());
+    s.objects.push_back(std::move(o));
+    return s.output(f);
+  }
+  cv::Mat gray;
+  cv::cvtColor(f.color_bgr, gray, cv::COLOR_BGR2GRAY);
+  for (const TrackQuery& q : objects) {
+    ObjectState o;
+    o.name = q.name;
+    std::vector<cv::Point2f> pts;
+    for (const cv::Point& p : q.query_px) pts.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
+    o.num_queries = static_cast<int>(pts.size());
+    if (s.opt.kind == TrackerKind::k3d && s.opt.support_points > 0) {
+      cv::Mat mask = q.mask > 0, eroded;
+      cv::erode(mask, eroded, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+      if (cv::countNonZero(eroded) > 20) mask = eroded;
+      std::vector<cv::Point2f> features;
+      cv::goodFeaturesToTrack(gray, features, s.opt.support_points, 0.005, 3, mask, 5);
+      pts.insert(pts.end(), features.begin(), features.end());
+    }
+    for (const cv::Point2f& p : pts) {
+      const double z = depth_at(f.depth, p.x, p.y, s.depth_scale);
+      if (z <= 0 && static_cast<int>(o.model.size()) < o.num_queries)
+        throw Error("query point of '" + q.name + "' has no valid depth", ErrorContext{"", 0, q.name, "sample points on valid depth"});
+      if (z <= 0) continue;
+      o.model.push_back(s.lift(p, z, f.T_base_cam));
+      o.px.push_back(p);
+      o.locked.push_back(1);
+    }
+    o.last_2d_points.assign(o.model.begin(), o.model.begin() + o.num_queries);
+    if (s.opt.kind == TrackerKind::k2d) {
+      o.model.resize(static_cast<size_t>(o.num_queries));
+      o.px.resize(static_cast<size_t>(o.num_queries));
+      o.locked.resize(static_cast<size_t>(o.num_queries));
+    }
+    s.objects.push_back(std::move(o));
+  }
+  s.prev_pyramid = s.pyramid(f.color_bgr);
+  return s.output(f);
+}
+
+FrameTracks OnlineTracker::update(const TrackerFrame& f) {
+  State& s = *s_;
+  if (s.frames == 0) throw Error("OnlineTracker::update before start");
+  ++s.frames;
+  if (s.opt.kind == TrackerKind::kEndEffector) return s.output(f);
+  const std::vector<cv::Mat> cur = s.pyramid(f.color_bgr);
+  const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+  // One batched Lucas-Kanade call for every object's points.
+  std::vector<cv::Point2f> from, to;
+  std::vector<uint8_t> predicted_hidden;
+  std::vector<Eigen::Matrix4d> predicted(s.objects.size());
+  for (size_t k = 0; k < s.objects.size(); ++k) {
+    ObjectState& o = s.objects[k];
+    predicted[k] = o.velocity * o.T;  // constant velocity
+    for (size_t i = 0; i < o.px.size(); ++i) {
+      from.push_back(o.px[i]);
+      cv::Point2f guess = o.px[i];
+      uint8_t hidden = 0;
+      if (s.opt.kind == TrackerKind::k3d) {
+        const Eigen::Vector3d Xc =
+            geometry::transform_point(T_cam_base, geometry::transform_point(predicted[k], o.model[i]));
+        hidden = 1;
+        if (Xc.z() > 0) {
+          const Eigen::Vector2d uv = s.cam.project(Xc);
+          if (s.cam.in_image(uv)) {
+            guess = cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
+            // Something nearer than the predicted surface covers the point: do not track it.
+            const double d = depth_at(f.depth, uv.x(), uv.y(), s.depth_scale);
+            hidden = d > 0 && d < Xc.z() - s.opt.visibility_depth_m;
+          }
+        }
+      }
+      to.push_back(guess);
+      predicted_hidden.push_back(hidden);
+    }
+  }
+  std::vector<uint8_t> ok;
+  s.track_lk(cur, from, to, ok);
+  for (size_t i = 0; i < ok.size(); ++i) ok[i] = ok[i] && !predicted_hidden[i];
+  size_t offset = 0;
+  for (size_t k = 0; k < s.objects.size(); ++k) {
+    ObjectState& o = s.objects[k];
+    const size_t n = o.px.size();
+    std::vector<cv::Point2f> tracked(to.begin() + static_cast<long>(offset), to.begin() + static_cast<long>(offset + n));
+    std::vector<uint8_t> good(ok.begin() + static_cast<long>(offset), ok.begin() + static_cast<long>(offset + n));
+    offset += n;
+    if (s.opt.kind == TrackerKind::k3d) {
+      s.update_3d(o, tracked, good, f, predicted[k], (static_cast<uint64_t>(s.frames) << 16) ^ k);
+      continue;
+    }
+    // 2D variant: follow Lucas-Kanade; read depth where it lands.
+    for (size_t i = 0; i < n; ++i) {
+      const double z = good[i] ? depth_at(f.depth, tracked[i].x, tracked[i].y, s.depth_scale) : 0;
+      o.locked[i] = good[i] && z > 0;
+      if (good[i]) o.px[i] = tracked[i];
+      if (o.locked[i]) o.last_2d_points[i] = s.lift(tracked[i], z, f.T_base_cam);
+    }
+  }
+  s.prev_pyramid = cur;
+  return s.output(f);
+}
+
+}  // namespace histpol::perception

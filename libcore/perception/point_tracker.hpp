@@ -1,0 +1,84 @@
+// The object-centric point tracker (paper Sec. III-B; TAPIP3D's role, done classically).
+//
+// 3D (default): per point, pyramidal Lucas-Kanade on colour with a forward-backward check, lifted
+// to 3D with depth and intrinsics; per object, a rigid SE(3) motion fitted with a robust loss to
+// the visible, consistent points (plus extra texture "support" points inside the mask, which
+// make the motion estimate robust). Points that are occluded or fail the checks are predicted
+// from their object's motion and flagged invisible; they are re-acquired when their predicted
+// position is seen again (depth agrees) and Lucas-Kanade locks on.
+// 2D (`--tracker 2d`, ablation): Lucas-Kanade on the query points only, depth read at the 2D
+// location, no object model. EE (`--tracker ee`): end-effector points from the TCP pose.
+//
+// The tracker is online: start() on the first frame, then update() once per frame. Offline
+// tracking is the same calls in a loop, so both give identical tracks.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "libcore/base/pose.hpp"
+#include "libcore/geometry/camera.hpp"
+#include "libcore/perception/rigid_fit.hpp"
+
+namespace histpol::perception {
+
+enum class TrackerKind { k3d, k2d, kEndEffector };
+const char* tracker_name(TrackerKind kind);
+TrackerKind parse_tracker(const std::string& name);  // "3d" | "2d" | "ee"
+
+struct TrackerOptions {
+  TrackerKind kind = TrackerKind::k3d;
+  int support_points = 40;          // extra features per object for the motion fit (3D only)
+  int lk_window_px = 21;
+  int lk_levels = 3;
+  double fb_max_px = 1.0;           // forward-backward consistency threshold
+  double inlier_m = 0.015;          // a point farther than this from its object's motion is an outlier
+  double visibility_depth_m = 0.02; // predicted vs observed depth agreement for "visible"
+  int min_inliers = 4;              // below this the object keeps its last pose (occluded)
+  int ransac_iterations = 60;       // 3-point motion hypotheses from Lucas-Kanade matches
+  double max_step_m = 0.2;          // larger per-frame object motions are rejected as implausible
+  RigidFitOptions fit;
+  std::vector<Eigen::Vector3d> ee_points_tcp = {{0, 0, 0}, {0, 0.03, 0}, {0, -0.03, 0}, {0, 0, -0.05}, {0, 0, -0.1}};
+};
+
+struct TrackQuery {
+  std::string name;
+  cv::Mat mask;                       // CV_8U, object pixels non-zero (first frame)
+  std::vector<cv::Point> query_px;    // the K reported points
+};
+
+struct TrackerFrame {
+  const cv::Mat& color_bgr;
+  const cv::Mat& depth;               // CV_16U
+  Eigen::Matrix4d T_base_cam;
+  Pose7 tcp;                          // for the EE variant
+};
+
+// One frame's output: [object][point].
+struct FrameTracks {
+  std::vector<std::vector<Eigen::Vector3d>> points_base;
+  std::vector<std::vector<Eigen::Vector3d>> points_cam;
+  std::vector<std::vector<uint8_t>> visible;
+};
+
+class OnlineTracker {
+ public:
+  OnlineTracker(const TrackerOptions& options, const geometry::PinholeCamera& camera, double depth_scale);
+  ~OnlineTracker();
+  OnlineTracker(OnlineTracker&&) noexcept;
+
+  // Initialises from the first frame (EE ignores `objects` and tracks one "end_effector").
+  FrameTracks start(const TrackerFrame& frame, const std::vector<TrackQuery>& objects);
+  FrameTracks update(const TrackerFrame& frame);
+  int frames_seen() const;
+  std::vector<std::string> object_names() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
+}  // namespace histpol::perception
