@@ -2,6 +2,7 @@
 // output pixel, so forward and both weight/input gradients are each a single large GEMM rather
 // than N small ones. conv1d and max_pool1d are the 2-d kernels with a height of 1.
 #include <limits>
+#include <vector>
 
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
@@ -26,35 +27,49 @@ Geometry make_geometry(const Shape& x, int64_t kh, int64_t kw, int64_t sh, int64
   return g;
 }
 
-// col[(n, oh, ow), (c, kh, kw)] = x[n, c, oh*s - p + kh, ow*s - p + kw] (0 outside).
-// Windows fully inside the image (all but a border ring) copy rows without bounds checks.
+// The input is first transposed to channels-last (NHWC): every kernel tap then reads or writes
+// C contiguous values, instead of KW-long runs scattered over C planes. Column order is
+// therefore (kh, kw, c), and the weight is permuted to [O, KH, KW, C] to match.
+
+// x [N, C, H, W] -> [N, H, W, C] (inverse = false), or back (inverse = true).
+template <class T>
+void to_channels_last(const Geometry& g, const T* src, T* dst, bool inverse) {
+  const int64_t HW = g.H * g.W;
+  parallel_for(g.N * g.H, 1, [&](int64_t b, int64_t e) {
+    for (int64_t r = b; r < e; ++r) {
+      const int64_t n = r / g.H, h = r % g.H;
+      for (int64_t w = 0; w < g.W; ++w) {
+        for (int64_t c = 0; c < g.C; ++c) {
+          const int64_t nchw = (n * g.C + c) * HW + h * g.W + w;
+          const int64_t nhwc = ((n * g.H + h) * g.W + w) * g.C + c;
+          if (inverse) {
+            dst[nchw] = src[nhwc];
+          } else {
+            dst[nhwc] = src[nchw];
+          }
+        }
+      }
+    }
+  });
+}
+
+// col[(n, oh, ow), (kh, kw, c)] = x_nhwc[n, oh*s - p + kh, ow*s - p + kw, c] (0 outside).
 template <class T>
 void im2col(const Geometry& g, const T* x, T* col) {
   const int64_t ckk = g.C * g.KH * g.KW;
   parallel_for(g.N * g.OH, 1, [&](int64_t b, int64_t e) {
     for (int64_t r = b; r < e; ++r) {
       const int64_t n = r / g.OH, oh = r % g.OH;
-      const int64_t h0 = oh * g.SH - g.PH;
-      const bool rows_inside = h0 >= 0 && h0 + g.KH <= g.H;
       for (int64_t ow = 0; ow < g.OW; ++ow) {
         T* row = col + ((n * g.OH + oh) * g.OW + ow) * ckk;
-        const int64_t w0 = ow * g.SW - g.PW;
-        if (rows_inside && w0 >= 0 && w0 + g.KW <= g.W) {
-          for (int64_t c = 0; c < g.C; ++c) {
-            const T* src = x + ((n * g.C + c) * g.H + h0) * g.W + w0;
-            for (int64_t i = 0; i < g.KH; ++i, src += g.W) {
-              for (int64_t j = 0; j < g.KW; ++j) *row++ = src[j];
-            }
-          }
-          continue;
-        }
-        for (int64_t c = 0; c < g.C; ++c) {
-          for (int64_t i = 0; i < g.KH; ++i) {
-            const int64_t h = h0 + i;
-            for (int64_t j = 0; j < g.KW; ++j) {
-              const int64_t w = w0 + j;
-              const bool inside = h >= 0 && h < g.H && w >= 0 && w < g.W;
-              *row++ = inside ? x[((n * g.C + c) * g.H + h) * g.W + w] : T(0);
+        for (int64_t i = 0; i < g.KH; ++i) {
+          const int64_t h = oh * g.SH - g.PH + i;
+          for (int64_t j = 0; j < g.KW; ++j, row += g.C) {
+            const int64_t w = ow * g.SW - g.PW + j;
+            if (h >= 0 && h < g.H && w >= 0 && w < g.W) {
+              std::copy_n(x + ((n * g.H + h) * g.W + w) * g.C, g.C, row);
+            } else {
+              std::fill_n(row, g.C, T(0));
             }
           }
         }
@@ -71,29 +86,15 @@ void col2im(const Geometry& g, const T* col, T* dx) {
   parallel_for(g.N, 1, [&](int64_t b, int64_t e) {
     for (int64_t n = b; n < e; ++n) {
       for (int64_t oh = 0; oh < g.OH; ++oh) {
-        const int64_t h0 = oh * g.SH - g.PH;
-        const bool rows_inside = h0 >= 0 && h0 + g.KH <= g.H;
         for (int64_t ow = 0; ow < g.OW; ++ow) {
           const T* row = col + ((n * g.OH + oh) * g.OW + ow) * ckk;
-          const int64_t w0 = ow * g.SW - g.PW;
-          if (rows_inside && w0 >= 0 && w0 + g.KW <= g.W) {
-            for (int64_t c = 0; c < g.C; ++c) {
-              T* dst = dx + ((n * g.C + c) * g.H + h0) * g.W + w0;
-              for (int64_t i = 0; i < g.KH; ++i, dst += g.W) {
-                for (int64_t j = 0; j < g.KW; ++j) dst[j] += *row++;
-              }
-            }
-            continue;
-          }
-          for (int64_t c = 0; c < g.C; ++c) {
-            for (int64_t i = 0; i < g.KH; ++i) {
-              const int64_t h = h0 + i;
-              for (int64_t j = 0; j < g.KW; ++j, ++row) {
-                const int64_t w = w0 + j;
-                if (h >= 0 && h < g.H && w >= 0 && w < g.W) {
-                  dx[((n * g.C + c) * g.H + h) * g.W + w] += *row;
-                }
-              }
+          for (int64_t i = 0; i < g.KH; ++i) {
+            const int64_t h = oh * g.SH - g.PH + i;
+            for (int64_t j = 0; j < g.KW; ++j, row += g.C) {
+              const int64_t w = ow * g.SW - g.PW + j;
+              if (h < 0 || h >= g.H || w < 0 || w >= g.W) continue;
+              T* dst = dx + ((n * g.H + h) * g.W + w) * g.C;
+              for (int64_t c = 0; c < g.C; ++c) dst[c] += row[c];
             }
           }
         }
@@ -110,15 +111,25 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
   }
   const Geometry g = make_geometry(x.shape(), weight.size(2), weight.size(3), sh, sw, ph, pw,
                                    "conv");
-  const int64_t O = weight.size(0), ckk = g.C * g.KH * g.KW, P = g.OH * g.OW;
+  const int64_t O = weight.size(0), ckk = g.C * g.KH * g.KW, P = g.OH * g.OW, KK = g.KH * g.KW;
   const bool has_bias = bias.defined();
   if (has_bias && (bias.ndim() != 1 || bias.size(0) != O)) throw Error("conv: bias size mismatch");
   return dispatch_float(x.dtype(), [&]<class T>() {
     Tensor col = Tensor::empty({g.N * P, ckk}, x.dtype());
-    im2col(g, x.data().data<T>(), col.data<T>());
+    {
+      Tensor x_nhwc = Tensor::empty({g.N, g.H, g.W, g.C}, x.dtype());
+      to_channels_last(g, x.data().data<T>(), x_nhwc.data<T>(), false);
+      im2col(g, x_nhwc.data<T>(), col.data<T>());
+    }
+    // [O, C, KH, KW] -> [O, KH, KW, C], matching the column order.
+    Tensor w_perm = Tensor::empty({O, ckk}, x.dtype());
+    const T* pw0 = weight.data().data<T>();
+    T* pwp = w_perm.data<T>();
+    for (int64_t o = 0; o < O; ++o)
+      for (int64_t c = 0; c < g.C; ++c)
+        for (int64_t t = 0; t < KK; ++t) pwp[(o * KK + t) * g.C + c] = pw0[(o * g.C + c) * KK + t];
     Tensor rows = Tensor::empty({g.N * P, O}, x.dtype());  // [pixel, out channel]
-    gemm<T>(false, true, g.N * P, O, ckk, col.data<T>(), weight.data().data<T>(),
-            rows.data<T>(), false);
+    gemm<T>(false, true, g.N * P, O, ckk, col.data<T>(), pwp, rows.data<T>(), false);
     Tensor out = Tensor::empty({g.N, O, g.OH, g.OW}, x.dtype());
     const T* pr = rows.data<T>();
     const T* pb = has_bias ? bias.data().data<T>() : nullptr;
@@ -131,7 +142,7 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
       }
     });
     Tensor keep_col = weight.requires_grad() ? col : Tensor();
-    Tensor keep_w = x.requires_grad() ? weight.data() : Tensor();
+    Tensor keep_w = x.requires_grad() ? w_perm : Tensor();
     const Var& b_or_x = has_bias ? bias : x;
     return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape()](const Tensor& gout,
                                                                          GradNode& n) {
@@ -145,23 +156,37 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
           for (int64_t o = 0; o < O; ++o) pgr[np * O + o] = pg[(s * O + o) * P + p];
         }
       });
-      write_grad<T>(n, 1, sw, [&](T* dw, bool acc) {  // dW = G^T col
-        gemm<T>(true, false, O, ckk, g.N * P, pgr, keep_col.data<T>(), dw, acc);
-      });
+      if (n.needs(1)) {  // dW = G^T col, in [O, KH, KW, C] order, then back to torch's layout
+        Tensor dw_perm = Tensor::empty({O, ckk}, gout.dtype());
+        gemm<T>(true, false, O, ckk, g.N * P, pgr, keep_col.data<T>(), dw_perm.data<T>(), false);
+        write_grad<T>(n, 1, sw, [&](T* dw, bool acc) {
+          const T* src = dw_perm.data<T>();
+          for (int64_t o = 0; o < O; ++o)
+            for (int64_t c = 0; c < g.C; ++c)
+              for (int64_t t = 0; t < KK; ++t) {
+                const T v = src[(o * KK + t) * g.C + c];
+                T& d = dw[(o * g.C + c) * KK + t];
+                d = acc ? d + v : v;
+              }
+        });
+      }
       if (has_bias) {
         write_grad<T>(n, 2, Shape{O}, [&](T* db, bool acc) {
-          for (int64_t o = 0; o < O; ++o) {
-            T s = 0;
-            for (int64_t np = 0; np < g.N * P; ++np) s += pgr[np * O + o];
-            db[o] = acc ? db[o] + s : s;
+          std::vector<T> s(static_cast<size_t>(O), T(0));
+          for (int64_t np = 0; np < g.N * P; ++np) {
+            const T* row = pgr + np * O;
+            for (int64_t o = 0; o < O; ++o) s[o] += row[o];
           }
+          for (int64_t o = 0; o < O; ++o) db[o] = acc ? db[o] + s[o] : s[o];
         });
       }
       if (n.needs(0)) {
         Tensor dcol = Tensor::empty({g.N * P, ckk}, gout.dtype());
         gemm<T>(false, false, g.N * P, ckk, O, pgr, keep_w.data<T>(), dcol.data<T>(), false);
-        Tensor dx = Tensor::zeros({g.N, g.C, g.H, g.W}, gout.dtype());
-        col2im(g, dcol.data<T>(), dx.data<T>());
+        Tensor dx_nhwc = Tensor::zeros({g.N, g.H, g.W, g.C}, gout.dtype());
+        col2im(g, dcol.data<T>(), dx_nhwc.data<T>());
+        Tensor dx = Tensor::empty({g.N, g.C, g.H, g.W}, gout.dtype());
+        to_channels_last(g, dx_nhwc.data<T>(), dx.data<T>(), true);
         n.add_grad(0, dx);
       }
     });
