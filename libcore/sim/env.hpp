@@ -78,6 +78,8 @@ class SimEnv {
   const std::vector<Event>& last_events() const { return last_events_; }
 
   const World& world() const { return world_; }
+  // For scripted interventions and tests (moving an object by hand, changing hidden state).
+  World& mutable_world() { return world_; }
   Task& task() { return *task_; }
   const SimOptions& options() const { return opts_; }
   const CameraModel& global_camera() const { return global_; }

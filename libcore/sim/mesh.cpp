@@ -243,11 +243,11 @@ const Visual& static_scene_visual() {
   static const Visual v = [] {
     Visual s;
     s.textures.push_back(cached_texture(kWood, 0xC09060, 31, 8));
-    s.textures.push_back(cached_texture(kSpeckle, 0x707478, 32));
-    s.textures.push_back(cached_texture(kStripes, 0xB0B4A8, 33));
+    s.textures.push_back(cached_texture(kPlain, 0x707478, 32));
+    s.textures.push_back(cached_texture(kPlain, 0xB0B4A8, 33));
     const double xm = 0.5 * (kTableXMin + kTableXMax), ym = 0.5 * (kTableYMin + kTableYMax);
     s.mesh.add_box(Vec3(xm, ym, -0.02),
-                   Vec3(0.5 * (kTableXMax - kTableXMin), 0.5 * (kTableYMax - kTableYMin), 0.02), 0, 0.35);
+                   Vec3(0.5 * (kTableXMax - kTableXMin), 0.5 * (kTableYMax - kTableYMin), 0.02), 0, 0.5);
     const double zf = -0.75;
     s.mesh.add_quad(Vec3(-0.6, -3, zf), Vec3(4, -3, zf), Vec3(4, 3, zf), Vec3(-0.6, 3, zf), 1, 9, 12);
     s.mesh.add_quad(Vec3(-0.6, -3, zf), Vec3(-0.6, 3, zf), Vec3(-0.6, 3, 2.0), Vec3(-0.6, -3, 2.0), 2, 8, 4);

@@ -142,7 +142,7 @@ TEST(Tasks, PouredContentsAreInvisible) {
     const cv::Mat before = env.observe().cameras[0].color_bgr.clone();
     const int bowl = env.world().find("bowl");
     ASSERT_GE(bowl, 0);
-    const_cast<World&>(env.world()).object(bowl).contents = 3;
+    env.mutable_world().object(bowl).contents = 3;
     const cv::Mat after = env.observe().cameras[0].color_bgr;
     EXPECT_EQ(cv::norm(before, after, cv::NORM_INF), 0.0) << task;
   }
