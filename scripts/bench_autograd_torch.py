@@ -71,7 +71,10 @@ def cnn_model():
     return model, lambda: F.mse_loss(model(img), target)
 
 
-MODELS = {"a": transformer_model, "b": track_encoder_model, "c": cnn_model}
+# "b-mha" is histpol's unfused variant of (b); PyTorch has only the plain path, so both map to
+# the same PyTorch model.
+MODELS = {"a": transformer_model, "b": track_encoder_model, "b-mha": track_encoder_model,
+          "c": cnn_model}
 
 
 def main():

@@ -97,6 +97,9 @@ TEST_F(ModuleGradcheck, TransformerStacks) {
   TransformerEncoder enc(o, 2, true);
   Var x = input({1, 2, 4}, 10);
   expect_module_gradcheck(enc, {x}, [&] { return enc.forward(x); });
+  TransformerDecoder dec(o, 1, true);
+  Var mem = input({1, 3, 4}, 17);
+  expect_module_gradcheck(dec, {x, mem}, [&] { return dec.forward(x, mem, true); });
 }
 
 TEST_F(ModuleGradcheck, ConvolutionsAndResNetBlock) {
