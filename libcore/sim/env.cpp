@@ -111,6 +111,17 @@ CameraModel SimEnv::wrist_camera_now() const {
   return cam;
 }
 
+SimEnv::Slot& SimEnv::slot(size_t camera) {
+  if (slots_.size() <= camera) slots_.resize(camera + 1);
+  Slot& s = slots_[camera];
+  const auto held = [](const cv::Mat& m) { return m.u != nullptr && m.u->refcount > 1; };
+  if (held(s.exact.color_bgr) || held(s.exact.depth_m) || held(s.exact.ids) || held(s.depth_mm)) {
+    s = Slot{};  // the caller keeps the old images; render into fresh ones
+    if (camera == 0) cache_frame_ = -1;
+  }
+  return s;
+}
+
 Observation SimEnv::observe() {
   Observation obs;
   obs.frame = frame_;
@@ -121,17 +132,17 @@ Observation SimEnv::observe() {
   std::vector<CameraModel> cams = {global_};
   if (opts_.wrist_camera) cams.push_back(wrist_camera_now());
   for (size_t c = 0; c < cams.size(); ++c) {
+    Slot& s = slot(c);
+    renderer_.render(cams[c], items_, s.exact);
+    depth_to_mm(s.exact.depth_m, s.depth_mm);
+    apply_depth_noise(s.depth_mm, s.exact.color_bgr, opts_.depth_noise,
+                      seed_ * 1000003ULL + static_cast<uint64_t>(frame_) * 7 + c);
+    if (c == 0) cache_frame_ = frame_;
     CameraImage img;
     img.camera = cams[c];
-    renderer_.render(cams[c], items_, img.exact);
-    img.color_bgr = img.exact.color_bgr;
-    img.depth_mm = depth_to_mm(img.exact.depth_m);
-    apply_depth_noise(img.depth_mm, img.color_bgr, opts_.depth_noise,
-                      seed_ * 1000003ULL + static_cast<uint64_t>(frame_) * 7 + c);
-    if (c == 0) {
-      cache_ = img.exact;
-      cache_frame_ = frame_;
-    }
+    img.exact = s.exact;
+    img.color_bgr = s.exact.color_bgr;
+    img.depth_mm = s.depth_mm;
     obs.cameras.push_back(std::move(img));
   }
   return obs;
@@ -139,11 +150,13 @@ Observation SimEnv::observe() {
 
 const RenderBuffers& SimEnv::exact_global() {
   if (cache_frame_ != frame_) {
+    Slot& s = slot(0);
     world_.render_items(items_);
-    renderer_.render(global_, items_, cache_);
+    renderer_.render(global_, items_, s.exact);
+    depth_to_mm(s.exact.depth_m, s.depth_mm);
     cache_frame_ = frame_;
   }
-  return cache_;
+  return slots_[0].exact;
 }
 
 PointState SimEnv::point_state(int object, const Vec3& p_local) {

@@ -97,6 +97,12 @@ class SimEnv {
   void dispatch(const std::vector<Event>& events);
   void finish(int frame);
   const RenderBuffers& exact_global();
+  // Frame buffers reused across observe() calls unless a caller still holds them.
+  struct Slot {
+    RenderBuffers exact;
+    cv::Mat depth_mm;
+  };
+  Slot& slot(size_t camera);
 
   SimOptions opts_;
   CameraModel global_;
@@ -110,8 +116,8 @@ class SimEnv {
   bool done_ = false;
   uint64_t seed_ = 0;
   std::vector<Event> last_events_;
-  RenderBuffers cache_;
-  int cache_frame_ = -1;
+  std::vector<Slot> slots_;
+  int cache_frame_ = -1;  // frame whose global render is in slots_[0]
 };
 
 }  // namespace histpol::sim

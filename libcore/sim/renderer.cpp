@@ -222,14 +222,19 @@ void Renderer::render(const CameraModel& cam, const std::vector<RenderItem>& ite
 }
 
 cv::Mat depth_to_mm(const cv::Mat& depth_m) {
-  cv::Mat mm(depth_m.size(), CV_16UC1);
+  cv::Mat mm;
+  depth_to_mm(depth_m, mm);
+  return mm;
+}
+
+void depth_to_mm(const cv::Mat& depth_m, cv::Mat& mm) {
+  mm.create(depth_m.size(), CV_16UC1);
   for (int y = 0; y < depth_m.rows; ++y) {
     const float* src = depth_m.ptr<float>(y);
     uint16_t* dst = mm.ptr<uint16_t>(y);
-    for (int x = 0; x < depth_m.cols; ++x)
-      dst[x] = static_cast<uint16_t>(std::clamp(std::lround(src[x] * 1000.0f), 0L, 65535L));
+    for (int x = 0; x < depth_m.cols; ++x)  // depth >= 0, so +0.5 and truncation round
+      dst[x] = static_cast<uint16_t>(std::min(src[x] * 1000.0f + 0.5f, 65535.0f));
   }
-  return mm;
 }
 
 void apply_depth_noise(cv::Mat& depth_mm, const cv::Mat& color_bgr, const DepthNoiseOptions& opts,

@@ -70,6 +70,7 @@ struct DepthNoiseOptions {
 
 // depth_m (float) -> uint16 millimetres, rounding; 0 stays 0 (no return).
 cv::Mat depth_to_mm(const cv::Mat& depth_m);
+void depth_to_mm(const cv::Mat& depth_m, cv::Mat& depth_mm);  // reuses depth_mm's buffer
 void apply_depth_noise(cv::Mat& depth_mm, const cv::Mat& color_bgr, const DepthNoiseOptions& opts,
                        uint64_t seed);
 

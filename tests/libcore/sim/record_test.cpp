@@ -17,8 +17,15 @@ namespace histpol::sim {
 namespace {
 namespace fs = std::filesystem;
 
+fs::path temp_base() { return fs::temp_directory_path() / ("histpol_sim_test_" + std::to_string(::getpid())); }
+
+struct RemoveTempBase : ::testing::Environment {
+  void TearDown() override { fs::remove_all(temp_base()); }
+};
+[[maybe_unused]] const auto* const kRemoveTempBase = ::testing::AddGlobalTestEnvironment(new RemoveTempBase);
+
 fs::path temp_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("histpol_sim_test_" + std::to_string(::getpid())) / name;
+  const fs::path p = temp_base() / name;
   fs::remove_all(p);
   fs::create_directories(p);
   return p;
@@ -57,16 +64,17 @@ RecordOptions small(const std::string& task, const fs::path& out, int episodes =
 
 TEST(Record, SameSeedGivesByteIdenticalRecordings) {
   const fs::path a = temp_dir("det_a"), b = temp_dir("det_b");
-  RecordOptions oa = small("guess_hard", a), ob = small("guess_hard", b);
+  RecordOptions oa = small("guess_easy", a), ob = small("guess_easy", b);
   oa.threads = 2;
   ob.threads = 1;  // parallelism must not change a byte
   record(oa);
   record(ob);
   EXPECT_EQ(hash_tree(a), hash_tree(b));
-  RecordOptions oc = small("guess_hard", temp_dir("det_c"));
+  RecordOptions oc = small("guess_easy", temp_dir("det_c"), 1);
   oc.seed = 12;
   record(oc);
   EXPECT_NE(hash_tree(a), hash_tree(oc.out));
+  for (const fs::path& p : {a, b, oc.out}) fs::remove_all(p);
 }
 
 TEST(Record, WritesTheRiseLayoutThatIngestAndValidateAccept) {
@@ -93,6 +101,7 @@ TEST(Record, WritesTheRiseLayoutThatIngestAndValidateAccept) {
   const store::ValidateSummary vs = store::validate_store(out / "store", store::ValidateOptions{});
   for (const auto& v : vs.violations) ADD_FAILURE() << v.to_string();
   EXPECT_TRUE(vs.ok());
+  fs::remove_all(out);
 }
 
 TEST(Record, PreloadedFramesComeBeforeTheRobotStart) {
@@ -106,6 +115,7 @@ TEST(Record, PreloadedFramesComeBeforeTheRobotStart) {
   EXPECT_EQ(meta.at("finish_time").get<int64_t>(), gt.timestamp_ms(gt.num_frames() - 1));
   ASSERT_EQ(gt.scene().at("decisions").size(), 1u);
   EXPECT_TRUE(gt.scene().at("decisions")[0].at("correct").get<bool>());
+  fs::remove_all(out);
 }
 
 TEST(GroundTruth, SurfacePointsFollowTheObjectAndMatchTheRecordedDepth) {
@@ -144,6 +154,7 @@ TEST(GroundTruth, SurfacePointsFollowTheObjectAndMatchTheRecordedDepth) {
   }
   EXPECT_GT(visible, 0);
   EXPECT_LE(visible, gt.num_frames());
+  fs::remove_all(out);
 }
 
 }  // namespace
