@@ -89,23 +89,47 @@ NamedMask segment_prompt(const ObjectPrompt& p, const cv::Mat& color, const cv::
   for (const auto* list : {&p.positive, &p.negative})
     for (const cv::Point& q : *list)
       if (!inside(q)) throw Error("prompt point of '" + p.name + "' lies outside the image", ErrorContext{where, 0, p.name, {}});
+  // Depth discontinuities: object boundaries that GrabCut's colour model may bleed across.
+  cv::Mat depth_m;
+  depth.convertTo(depth_m, CV_32F, 1.0 / depth_scale);
+  // A pixel is on a discontinuity when it differs from a 4-neighbour by more than 1.5 cm (a
+  // tabletop seen obliquely changes by a few mm per pixel; an object's rim by centimetres).
+  cv::Mat jump = cv::Mat::zeros(depth.size(), CV_32F);
+  for (int y = 0; y < depth_m.rows; ++y)
+    for (int x = 0; x < depth_m.cols; ++x) {
+      const float d = depth_m.at<float>(y, x);
+      float m = 0;
+      if (x + 1 < depth_m.cols) m = std::max(m, std::abs(d - depth_m.at<float>(y, x + 1)));
+      if (y + 1 < depth_m.rows) m = std::max(m, std::abs(d - depth_m.at<float>(y + 1, x)));
+      if (x > 0) m = std::max(m, std::abs(d - depth_m.at<float>(y, x - 1)));
+      if (y > 0) m = std::max(m, std::abs(d - depth_m.at<float>(y - 1, x)));
+      jump.at<float>(y, x) = m;
+    }
+  const cv::Mat smooth = (jump < 0.015f) & (depth > 0);
+  std::optional<cv::Rect> box = p.box;
+  if (!box) {
+    // Points only: the depth-continuous region under the points, grown by a margin, plays the box.
+    cv::Mat regions;
+    cv::connectedComponents(smooth, regions, 4, CV_32S);
+    cv::Mat seed = cv::Mat::zeros(depth.size(), CV_8U);
+    for (const cv::Point& q : p.positive)
+      if (int c = regions.at<int>(q); c > 0) seed |= regions == c;
+    if (cv::countNonZero(seed) > 0 && cv::countNonZero(seed) < seed.total() * 2 / 5) {
+      cv::Rect r = cv::boundingRect(seed);
+      const int mx = std::max(4, r.width / 8), my = std::max(4, r.height / 8);
+      box = cv::Rect(r.x - mx, r.y - my, r.width + 2 * mx, r.height + 2 * my) & image;
+    }
+  }
   // GrabCut labels: everything outside the box is background; inside probably foreground.
-  cv::Mat labels(color.size(), CV_8U, cv::Scalar(p.box ? cv::GC_BGD : cv::GC_PR_BGD));
-  if (p.box) labels(*p.box).setTo(cv::GC_PR_FGD);
+  cv::Mat labels(color.size(), CV_8U, cv::Scalar(box ? cv::GC_BGD : cv::GC_PR_BGD));
+  if (box) labels(*box).setTo(cv::GC_PR_FGD);
   const int r = std::max(2, std::min(color.cols, color.rows) / 120);
   for (const cv::Point& q : p.positive) cv::circle(labels, q, r, cv::GC_FGD, cv::FILLED);
   for (const cv::Point& q : p.negative) cv::circle(labels, q, r, cv::GC_BGD, cv::FILLED);
   cv::Mat bgd, fgd;
-  cv::grabCut(color, labels, p.box.value_or(cv::Rect()), bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
+  cv::grabCut(color, labels, box.value_or(cv::Rect()), bgd, fgd, 5, cv::GC_INIT_WITH_MASK);
   cv::Mat mask = (labels == cv::GC_FGD) | (labels == cv::GC_PR_FGD);
-  // Depth refinement: cut the mask where depth jumps (object boundaries GrabCut bleeds across).
-  cv::Mat depth_m;
-  depth.convertTo(depth_m, CV_32F, 1.0 / depth_scale);
-  cv::Mat gx, gy, jump;
-  cv::Sobel(depth_m, gx, CV_32F, 1, 0, 3, 1.0 / 8);
-  cv::Sobel(depth_m, gy, CV_32F, 0, 1, 3, 1.0 / 8);
-  cv::magnitude(gx, gy, jump);
-  cv::Mat cut = mask & (jump < 0.02f) & (depth > 0);
+  cv::Mat cut = mask & smooth;
   cv::Mat components;
   const int n = cv::connectedComponents(cut, components, 4, CV_32S);
   std::vector<int> keep;

@@ -1,7 +1,9 @@
 // Lucas-Kanade + depth + per-object robust rigid motion.
 #include "libcore/perception/point_tracker.hpp"
 
+#include <Eigen/Geometry>
 #include <algorithm>
+#include <memory>
 #include <random>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -21,6 +23,11 @@ struct ObjectState {
   Eigen::Matrix4d velocity = Eigen::Matrix4d::Identity();  // last frame-to-frame motion
   std::vector<Eigen::Vector3d> last_2d_points;           // 2D variant: last lifted positions
   int lost_frames = 0;                                   // frames since the motion was last fitted
+  // Keyframe anchoring: points are also matched against the object's last keyframe, which
+  // removes the drift of chaining frame-to-frame matches.
+  std::shared_ptr<const std::vector<cv::Mat>> key_pyramid;
+  std::vector<cv::Point2f> key_px;
+  std::vector<uint8_t> key_valid;
 };
 
 double depth_at(const cv::Mat& depth, double u, double v, double scale) {
@@ -37,6 +44,15 @@ double depth_at(const cv::Mat& depth, double u, double v, double scale) {
   if (n == 0) return 0;
   std::nth_element(values, values + n / 2, values + n);
   return values[n / 2];
+}
+
+// Scales a rigid motion towards the identity (translation and rotation angle by `factor`).
+Eigen::Matrix4d damped(const Eigen::Matrix4d& T, double factor) {
+  const Eigen::AngleAxisd aa(Eigen::Matrix3d(T.topLeftCorner<3, 3>()));
+  Eigen::Matrix4d out = Eigen::Matrix4d::Identity();
+  out.topLeftCorner<3, 3>() = Eigen::AngleAxisd(aa.angle() * factor, aa.axis()).toRotationMatrix();
+  out.topRightCorner<3, 1>() = T.topRightCorner<3, 1>() * factor;
+  return out;
 }
 
 }  // namespace
@@ -76,6 +92,8 @@ struct OnlineTracker::State {
     cv::buildOpticalFlowPyramid(gray, pyr, cv::Size(opt.lk_window_px, opt.lk_window_px), opt.lk_levels);
     return pyr;
   }
+
+  void anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f);
 
   FrameTracks output(const TrackerFrame& f) {
     FrameTracks out;
@@ -134,10 +152,14 @@ struct OnlineTracker::State {
 
   // Picks the object's motion among the prediction and RANSAC hypotheses from Lucas-Kanade
   // correspondences (fast manipulations outrun any prediction), then refines it with Ceres.
+  // `followed[i]`: point i was tracked by Lucas-Kanade (strong evidence of motion); otherwise it
+  // was only looked up at its predicted position (evidence for the held pose alone).
   void update_3d(ObjectState& o, const std::vector<cv::Point2f>& tracked, const std::vector<uint8_t>& ok,
-                 const TrackerFrame& f, const Eigen::Matrix4d& T_pred, uint64_t seed) {
+                 const std::vector<uint8_t>& followed, const TrackerFrame& f, const Eigen::Matrix4d& T_pred,
+                 uint64_t seed, double hidden_fraction) {
     std::vector<Eigen::Vector3d> model, observed;
     std::vector<size_t> index;
+    std::vector<uint8_t> strong;
     for (size_t i = 0; i < o.model.size(); ++i) {
       if (!ok[i]) continue;
       const double z = depth_at(f.depth, tracked[i].x, tracked[i].y, depth_scale);
@@ -145,33 +167,48 @@ struct OnlineTracker::State {
       model.push_back(o.model[i]);
       observed.push_back(lift(tracked[i], z, f.T_base_cam));
       index.push_back(i);
+      strong.push_back(followed[i]);
     }
-    auto count_inliers = [&](const Eigen::Matrix4d& T) {
+    auto count_inliers = [&](const Eigen::Matrix4d& T, bool strong_only = false) {
       int n = 0;
-      for (size_t j = 0; j < model.size(); ++j) n += (geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m;
+      for (size_t j = 0; j < model.size(); ++j)
+        n += (!strong_only || strong[j]) && (geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m;
       return n;
     };
-    Eigen::Matrix4d best = T_pred;
-    int best_count = count_inliers(T_pred);
-    if (const int hold = count_inliers(o.T); hold > best_count) best = o.T, best_count = hold;
-    if (static_cast<int>(model.size()) >= opt.min_inliers && best_count < static_cast<int>(model.size()) * 9 / 10) {
+    // The prediction (or holding still) wins whenever a good share of the points agrees with it:
+    // an occluding hand drags a few points along, never the consensus. Only when the prediction
+    // has lost the consensus do RANSAC motion hypotheses compete, and one must carry a clear
+    // majority (a fast manipulation moves all visible points together).
+    const int n = static_cast<int>(model.size());
+    const int n_strong = static_cast<int>(std::count(strong.begin(), strong.end(), uint8_t{1}));
+    // Holding still is judged on all observations; continuing to move needs tracked points.
+    Eigen::Matrix4d best = o.T;
+    int best_count = count_inliers(o.T);
+    bool moving = false;
+    if (const int cont = count_inliers(T_pred, true); cont > best_count && cont >= opt.min_inliers)
+      best = T_pred, best_count = cont, moving = true;
+    const bool prediction_holds = best_count >= opt.min_inliers && 2 * best_count >= n;
+    // A mostly covered object is held still: what moves over it is the occluder.
+    if (!prediction_holds && n >= opt.min_inliers && hidden_fraction < 0.5) {
       std::mt19937_64 rng(seed);
       std::uniform_int_distribution<size_t> pick(0, model.size() - 1);
+      Eigen::Matrix4d moved = best;
+      int moved_count = 0;
       for (int it = 0; it < opt.ransac_iterations; ++it) {
         const size_t a = pick(rng), b = pick(rng), c = pick(rng);
-        if (a == b || b == c || a == c) continue;
+        if (a == b || b == c || a == c || !strong[a] || !strong[b] || !strong[c]) continue;
         if ((model[a] - model[b]).norm() < 0.01 || (model[a] - model[c]).norm() < 0.01) continue;
         const Eigen::Matrix4d T = kabsch({model[a], model[b], model[c]}, {observed[a], observed[b], observed[c]});
-        // Objects do not teleport: reject motions beyond a plausible per-frame step.
-        if ((T.topRightCorner<3, 1>() - o.T.topRightCorner<3, 1>()).norm() > opt.max_step_m + 1.0) continue;
-        const int n = count_inliers(T);
-        if (n > best_count) best = T, best_count = n;
+        const int count = count_inliers(T, true);
+        if (count > moved_count) moved = T, moved_count = count;
       }
+      if (moved_count >= std::max(2 * opt.min_inliers, (3 * n_strong + 4) / 5) && moved_count > 2 * best_count)
+        best = moved, best_count = moved_count, moving = true;
     }
     Eigen::Matrix4d T_new = o.T;
     std::vector<uint8_t> inlier(model.size(), 0);
     bool fitted = false;
-    if (best_count >= opt.min_inliers && best_count * 10 >= static_cast<int>(model.size()) * 3) {
+    if (best_count >= opt.min_inliers && best_count * 10 >= n * 3) {
       std::vector<Eigen::Vector3d> m2, o2;
       for (size_t j = 0; j < model.size(); ++j)
         if ((geometry::transform_point(best, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
@@ -187,7 +224,8 @@ struct OnlineTracker::State {
       std::fill(inlier.begin(), inlier.end(), 0);
     }
     o.lost_frames = fitted ? 0 : o.lost_frames + 1;
-    o.velocity = fitted ? Eigen::Matrix4d(T_new * rigid_inverse(o.T)) : Eigen::Matrix4d::Identity();
+    o.velocity = fitted && moving ? damped(Eigen::Matrix4d(T_new * rigid_inverse(o.T)), opt.velocity_damping)
+                                  : Eigen::Matrix4d::Identity();
     o.T = T_new;
     // Inliers follow Lucas-Kanade; everything else is re-seeded at its predicted position so it
     // can be re-acquired when it comes back into view.
@@ -205,6 +243,59 @@ struct OnlineTracker::State {
     }
   }
 };
+
+void OnlineTracker::State::anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f) {
+  auto make_keyframe = [&] {
+    o.key_pyramid = std::make_shared<const std::vector<cv::Mat>>(cur);
+    o.key_px = o.px;
+    o.key_valid = o.locked;
+  };
+  if (!o.key_pyramid) return make_keyframe();
+  if (o.lost_frames > 0) return;  // nothing reliable to anchor; keep the keyframe for later
+  const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+  std::vector<cv::Point2f> from, to;
+  std::vector<size_t> index;
+  for (size_t i = 0; i < o.model.size(); ++i) {
+    if (!o.key_valid[i] || !o.locked[i]) continue;
+    const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, geometry::transform_point(o.T, o.model[i]));
+    if (Xc.z() <= 0) continue;
+    const Eigen::Vector2d uv = cam.project(Xc);
+    if (!cam.in_image(uv)) continue;
+    from.push_back(o.key_px[i]);
+    to.push_back(cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y())));
+    index.push_back(i);
+  }
+  int valid_keys = static_cast<int>(std::count(o.key_valid.begin(), o.key_valid.end(), uint8_t{1}));
+  std::vector<Eigen::Vector3d> model, observed;
+  std::vector<size_t> used;
+  if (!from.empty()) {
+    std::vector<uint8_t> status;
+    std::vector<float> err;
+    const cv::Size win(opt.lk_window_px, opt.lk_window_px);
+    cv::calcOpticalFlowPyrLK(*o.key_pyramid, cur, from, to, status, err, win, opt.lk_levels,
+                             cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03),
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    for (size_t j = 0; j < from.size(); ++j) {
+      if (!status[j]) continue;
+      const double z = depth_at(f.depth, to[j].x, to[j].y, depth_scale);
+      if (z <= 0) continue;
+      const Eigen::Vector3d X = lift(to[j], z, f.T_base_cam);
+      if ((X - geometry::transform_point(o.T, o.model[index[j]])).norm() > opt.inlier_m) continue;
+      model.push_back(o.model[index[j]]);
+      observed.push_back(X);
+      used.push_back(j);
+    }
+  }
+  // The keyframe is kept while it still explains most of its points; otherwise (rotation,
+  // occlusion, appearance change) the current frame becomes the new keyframe.
+  if (static_cast<int>(model.size()) >= opt.min_inliers && 2 * static_cast<int>(model.size()) >= valid_keys) {
+    o.T = fit_rigid(model, observed, o.T, opt.fit).T;
+    for (size_t j : used) o.px[index[j]] = to[j];
+    if (5 * static_cast<int>(model.size()) < 4 * valid_keys) make_keyframe();
+  } else {
+    make_keyframe();
+  }
+}
 
 OnlineTracker::OnlineTracker(const TrackerOptions& options, const geometry::PinholeCamera& camera, double depth_scale)
     : s_(std::make_unique<State>()) {
@@ -280,21 +371,27 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
   if (s.opt.kind == TrackerKind::kEndEffector) return s.output(f);
   const std::vector<cv::Mat> cur = s.pyramid(f.color_bgr);
   const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
-  // One batched Lucas-Kanade call for every object's points.
-  std::vector<cv::Point2f> from, to;
-  std::vector<uint8_t> predicted_hidden;
+  // One batched Lucas-Kanade call for the points each object followed in the previous frame.
+  // A point that was hidden has no trustworthy patch in the previous frame (it showed the
+  // occluder), so it is looked for at its predicted position instead: it is re-acquired when
+  // the depth there agrees with the prediction.
+  std::vector<cv::Point2f> to;                 // per point: where it is observed this frame
+  std::vector<uint8_t> ok;                     // per point: observation usable
+  std::vector<cv::Point2f> lk_from, lk_to;
+  std::vector<size_t> lk_index;
+  std::vector<uint8_t> predicted_hidden, was_followed;
   std::vector<Eigen::Matrix4d> predicted(s.objects.size());
   for (size_t k = 0; k < s.objects.size(); ++k) {
     ObjectState& o = s.objects[k];
-    predicted[k] = o.velocity * o.T;  // constant velocity
+    predicted[k] = o.velocity * o.T;  // constant (damped) velocity
     for (size_t i = 0; i < o.px.size(); ++i) {
-      from.push_back(o.px[i]);
       cv::Point2f guess = o.px[i];
-      uint8_t hidden = 0;
+      uint8_t hidden = 0, seen = 1;
       if (s.opt.kind == TrackerKind::k3d) {
         const Eigen::Vector3d Xc =
             geometry::transform_point(T_cam_base, geometry::transform_point(predicted[k], o.model[i]));
         hidden = 1;
+        seen = 0;
         if (Xc.z() > 0) {
           const Eigen::Vector2d uv = s.cam.project(Xc);
           if (s.cam.in_image(uv)) {
@@ -302,16 +399,28 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
             // Something nearer than the predicted surface covers the point: do not track it.
             const double d = depth_at(f.depth, uv.x(), uv.y(), s.depth_scale);
             hidden = d > 0 && d < Xc.z() - s.opt.visibility_depth_m;
+            seen = d > 0 && std::abs(d - Xc.z()) < s.opt.inlier_m;
           }
         }
       }
-      to.push_back(guess);
       predicted_hidden.push_back(hidden);
+      const bool follow = s.opt.kind != TrackerKind::k3d || (o.locked[i] && !hidden);
+      if (follow) {
+        lk_from.push_back(o.px[i]);
+        lk_to.push_back(s.opt.kind == TrackerKind::k3d ? guess : o.px[i]);
+        lk_index.push_back(to.size());
+      }
+      to.push_back(guess);
+      ok.push_back(!follow && !hidden && seen);
+      was_followed.push_back(follow);
     }
   }
-  std::vector<uint8_t> ok;
-  s.track_lk(cur, from, to, ok);
-  for (size_t i = 0; i < ok.size(); ++i) ok[i] = ok[i] && !predicted_hidden[i];
+  std::vector<uint8_t> lk_ok;
+  s.track_lk(cur, lk_from, lk_to, lk_ok);
+  for (size_t j = 0; j < lk_index.size(); ++j) {
+    to[lk_index[j]] = lk_to[j];
+    ok[lk_index[j]] = lk_ok[j];
+  }
   size_t offset = 0;
   for (size_t k = 0; k < s.objects.size(); ++k) {
     ObjectState& o = s.objects[k];
@@ -320,7 +429,13 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
     std::vector<uint8_t> good(ok.begin() + static_cast<long>(offset), ok.begin() + static_cast<long>(offset + n));
     offset += n;
     if (s.opt.kind == TrackerKind::k3d) {
-      s.update_3d(o, tracked, good, f, predicted[k], (static_cast<uint64_t>(s.frames) << 16) ^ k);
+      const auto hidden = std::count(predicted_hidden.begin() + static_cast<long>(offset - n),
+                                     predicted_hidden.begin() + static_cast<long>(offset), uint8_t{1});
+      std::vector<uint8_t> followed(o.px.size(), 0);
+      for (size_t i = 0; i < o.px.size(); ++i) followed[i] = was_followed[offset - n + i];
+      s.update_3d(o, tracked, good, followed, f, predicted[k], (static_cast<uint64_t>(s.frames) << 16) ^ k,
+                  static_cast<double>(hidden) / std::max<size_t>(1, n));
+      if (s.opt.keyframe_anchoring) s.anchor_to_keyframe(o, cur, f);
       continue;
     }
     // 2D variant: follow Lucas-Kanade; read depth where it lands.

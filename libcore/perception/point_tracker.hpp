@@ -32,7 +32,7 @@ TrackerKind parse_tracker(const std::string& name);  // "3d" | "2d" | "ee"
 struct TrackerOptions {
   TrackerKind kind = TrackerKind::k3d;
   int support_points = 40;          // extra features per object for the motion fit (3D only)
-  int lk_window_px = 21;
+  int lk_window_px = 9;
   int lk_levels = 3;
   double fb_max_px = 1.0;           // forward-backward consistency threshold
   double inlier_m = 0.015;          // a point farther than this from its object's motion is an outlier
@@ -40,6 +40,8 @@ struct TrackerOptions {
   int min_inliers = 4;              // below this the object keeps its last pose (occluded)
   int ransac_iterations = 60;       // 3-point motion hypotheses from Lucas-Kanade matches
   double max_step_m = 0.2;          // larger per-frame object motions are rejected as implausible
+  double velocity_damping = 0.7;    // the motion prediction assumes the last motion slows down
+  bool keyframe_anchoring = true;   // also match against the last keyframe (removes drift)
   RigidFitOptions fit;
   std::vector<Eigen::Vector3d> ee_points_tcp = {{0, 0, 0}, {0, 0.03, 0}, {0, -0.03, 0}, {0, 0, -0.05}, {0, 0, -0.1}};
 };

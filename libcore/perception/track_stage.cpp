@@ -37,6 +37,8 @@ nlohmann::json tracker_config_json(const TrackStageOptions& o) {
       {"min_inliers", t.min_inliers},
       {"ransac_iterations", t.ransac_iterations},
       {"max_step_m", t.max_step_m},
+      {"velocity_damping", t.velocity_damping},
+      {"keyframe_anchoring", t.keyframe_anchoring},
       {"loss", t.fit.loss == RigidFitOptions::Loss::kHuber ? "huber" : "cauchy"},
       {"loss_scale_m", t.fit.loss_scale_m},
       {"camera", o.camera},
