@@ -42,7 +42,7 @@ void SimEnv::reset(uint64_t seed) {
   task_ = make_task(opts_.task);
   Rng rng(seed);
   task_->setup(world_, rng);
-  preload_ = task_->preload_script(world_, rng);
+  preload_ = task_->preload_script(world_, rng, opts_.control_hz);
   preload_index_ = 0;
   frame_ = robot_steps_ = idle_steps_ = 0;
   done_ = false;
@@ -80,8 +80,9 @@ void SimEnv::step(const Action& action) {
   idle_steps_ = moved ? 0 : idle_steps_ + 1;
   const int frame = frame_;
   ++frame_;
-  if (action.stop || robot_steps_ >= opts_.max_robot_steps ||
-      (opts_.idle_stop_steps > 0 && idle_steps_ >= opts_.idle_stop_steps))
+  const double hz = opts_.control_hz;
+  if (action.stop || robot_steps_ >= opts_.max_episode_s * hz ||
+      (opts_.idle_stop_s > 0 && idle_steps_ >= opts_.idle_stop_s * hz))
     finish(frame);
 }
 

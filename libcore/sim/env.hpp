@@ -23,8 +23,8 @@ struct SimOptions {
   bool wrist_camera = false;           // also render the in-hand camera (serial 043322070878)
   DepthNoiseOptions depth_noise;       // off by default
   double control_hz = 10.0;
-  int max_robot_steps = 1500;          // the episode ends (as a stop) after this many steps
-  int idle_stop_steps = 50;            // ... or after this long without moving (0: never)
+  double max_episode_s = 150.0;        // the robot phase ends (as a stop) after this long
+  double idle_stop_s = 5.0;            // ... or after this long without moving (0: never)
   Eigen::Matrix4d T_icam_tcp = default_T_icam_tcp();  // wrist camera hand-eye constant
 };
 
@@ -90,8 +90,11 @@ class SimEnv {
   // The object (index) and object-frame point seen at pixel (u, v), if any.
   std::optional<std::pair<int, Vec3>> locate_pixel(int u, int v);
 
-  // An expert for this episode (seeded from the episode seed).
-  Expert make_expert(ExpertOptions options = {}) { return Expert(*task_, seed_, options); }
+  // An expert for this episode (seeded from the episode seed, at this environment's rate).
+  Expert make_expert(ExpertOptions options = {}) {
+    options.control_hz = opts_.control_hz;
+    return Expert(*task_, seed_, options);
+  }
 
  private:
   void dispatch(const std::vector<Event>& events);

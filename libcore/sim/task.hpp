@@ -65,8 +65,8 @@ class Task {
   virtual int num_decisions() const = 0;
   // Builds the layout for this seed into an empty world.
   virtual void setup(World& world, Rng& rng) = 0;
-  // The simulated human's pre-loaded phase, one command per frame (empty for most tasks).
-  virtual std::vector<HandCommand> preload_script(const World& world, Rng& rng) { return {}; }
+  // The simulated human's pre-loaded phase, one command per frame at `hz` (empty for most tasks).
+  virtual std::vector<HandCommand> preload_script(const World& world, Rng& rng, double hz) { return {}; }
   // Phase `k` of the expert's program given the current world, or nullopt when it is over.
   virtual std::optional<Phase> phase(int k, const World& world, Rng& rng) = 0;
   // Judges one robot event (hand events are ignored by the caller).

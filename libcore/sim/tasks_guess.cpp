@@ -9,17 +9,16 @@
 namespace histpol::sim::detail {
 namespace {
 
-constexpr double kHz = 10.0;
 const Vec3 kHandParked(0.62, 0.80, 0.40);
 
 // Expands hand keyframes into per-frame commands with minimum-jerk motion between them.
 class HandScript {
  public:
-  explicit HandScript(const Pose& start) : pose_(start) {}
+  HandScript(const Pose& start, double hz) : pose_(start), hz_(hz) {}
 
   void move(const Vec3& p, double seconds, int grab = -1, bool release = false) {
     const Pose target = make_pose(p, pose_.linear());
-    const int n = std::max(1, static_cast<int>(std::lround(seconds * kHz)));
+    const int n = std::max(1, static_cast<int>(std::lround(seconds * hz_)));
     for (int i = 1; i <= n; ++i) {
       HandCommand c;
       c.pose = interpolate(pose_, target, min_jerk(static_cast<double>(i) / n));
@@ -30,13 +29,14 @@ class HandScript {
     pose_ = target;
   }
   void hold(double seconds) {
-    for (int i = 0; i < std::lround(seconds * kHz); ++i) cmds_.push_back({pose_, true, -1, false});
+    for (int i = 0; i < std::lround(seconds * hz_); ++i) cmds_.push_back({pose_, true, -1, false});
   }
   void hide() { cmds_.push_back({pose_, false, -1, false}); }
   std::vector<HandCommand> take() { return std::move(cmds_); }
 
  private:
   Pose pose_;
+  double hz_;
   std::vector<HandCommand> cmds_;
 };
 
@@ -65,8 +65,8 @@ class Guess : public Task {
     chosen_ = rng.below(2);
   }
 
-  std::vector<HandCommand> preload_script(const World& w, Rng& rng) override {
-    HandScript s(make_pose(kHandParked, rot_z(rng.uniform(-0.2, 0.2))));
+  std::vector<HandCommand> preload_script(const World& w, Rng& rng, double hz) override {
+    HandScript s(make_pose(kHandParked, rot_z(rng.uniform(-0.2, 0.2))), hz);
     const double v = rng.uniform(0.55, 0.8);  // this person's pace (seconds scale)
     const Vec3 up(0, 0, 0.10);
     const Vec3 box = w.pose(boxes_[chosen_]).translation();

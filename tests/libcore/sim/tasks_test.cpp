@@ -82,7 +82,7 @@ INSTANTIATE_TEST_SUITE_P(Sim, EveryTask, ::testing::ValuesIn(task_names()));
 TEST(Tasks, IdleRobotFailsTheFirstDecision) {
   SimOptions o;
   o.task = "add_salt";
-  o.idle_stop_steps = 20;
+  o.idle_stop_s = 2.0;
   SimEnv env(o);
   env.reset(0);
   Action hold;
