@@ -33,7 +33,7 @@ struct TrackerOptions {
   TrackerKind kind = TrackerKind::k3d;
   int support_points = 40;          // extra features per object for the motion fit (3D only)
   int lk_window_px = 9;
-  int lk_levels = 3;
+  int lk_levels = 4;
   double fb_max_px = 1.0;           // forward-backward consistency threshold
   double inlier_m = 0.015;          // a point farther than this from its object's motion is an outlier
   double visibility_depth_m = 0.02; // predicted vs observed depth agreement for "visible"
