@@ -1,0 +1,4 @@
+# Online tracker latency per frame (the deploy runtime's tracking thread) and offline throughput.
+add_executable(bench_tracker bench_tracker.cpp)
+target_link_libraries(bench_tracker PRIVATE histpol_perception histpol_store)
+set_target_properties(bench_tracker PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)

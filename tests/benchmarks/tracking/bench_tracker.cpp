@@ -1,0 +1,54 @@
+// Online tracker update latency on a real store episode, frames decoded beforehand, one thread:
+//   bench_tracker STORE EPISODE GROUND_TRUTH_DIR [OBJECTS=6] [K=5] [FRAMES=200]
+// Objects come from the ground-truth masks, repeated cyclically to reach OBJECTS.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+
+#include "formats/store/store.hpp"
+#include "libcore/perception/object_selection.hpp"
+#include "libcore/perception/point_sampling.hpp"
+#include "libcore/perception/point_tracker.hpp"
+
+using namespace histpol;
+
+int main(int argc, char** argv) {
+  if (argc < 4) {
+    std::fprintf(stderr, "usage: bench_tracker STORE EPISODE GROUND_TRUTH_DIR [OBJECTS] [K] [FRAMES]\n");
+    return 2;
+  }
+  const int objects = argc > 4 ? std::atoi(argv[4]) : 6, K = argc > 5 ? std::atoi(argv[5]) : 5;
+  const int max_frames = argc > 6 ? std::atoi(argv[6]) : 200;
+  const store::Store st = store::Store::open(argv[1]);
+  const store::Episode ep = st.episode(argv[2]);
+  const std::string serial = ep.meta().cameras.front().serial;
+  const store::CameraInfo& cam = ep.camera(serial);
+  const int frames = static_cast<int>(std::min<int64_t>(max_frames, ep.num_frames()));
+  std::vector<cv::Mat> colors, depths;
+  for (int i = 0; i < frames; ++i) colors.push_back(ep.color(serial, i)), depths.push_back(ep.depth(serial, i));
+  const auto masks = perception::ground_truth_masks(argv[3]);
+  std::vector<perception::TrackQuery> queries;
+  perception::SamplingOptions sampling;
+  sampling.points_per_object = K;
+  for (int n = 0; n < objects; ++n) {
+    const auto& m = masks[static_cast<size_t>(n) % masks.size()];
+    sampling.seed = static_cast<uint64_t>(n);
+    queries.push_back({m.name + "_" + std::to_string(n), m.mask, perception::sample_points(m.mask, depths[0], sampling, m.name)});
+  }
+  perception::OnlineTracker tracker({}, geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height), cam.depth_scale);
+  std::vector<double> ms;
+  for (int i = 0; i < frames; ++i) {
+    const perception::TrackerFrame f{colors[static_cast<size_t>(i)], depths[static_cast<size_t>(i)], ep.T_base_cam(serial, i), ep.tcp_pose(i)};
+    const auto t0 = std::chrono::steady_clock::now();
+    if (i == 0) tracker.start(f, queries);
+    else tracker.update(f);
+    if (i > 0) ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  double mean = 0;
+  for (double v : ms) mean += v / ms.size();
+  std::printf("online update, %dx%d, %d objects x %d points, %zu frames: median %.2f ms, p90 %.2f ms, mean %.2f ms (%.0f frames/s)\n",
+              cam.width, cam.height, objects, K, ms.size(), ms[ms.size() / 2], ms[ms.size() * 9 / 10], mean, 1000.0 / mean);
+  return 0;
+}
