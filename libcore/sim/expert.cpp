@@ -139,10 +139,10 @@ void Expert::compile(const Skill& sk, const World& w) {
       const Mat3 R_up = Eigen::AngleAxisd(-0.25, R.col(1)).toRotationMatrix() * R;
       const Vec3 drag = blade_goal - 0.03 * R.col(0);
       const Pose scooped = make_pose(drag - R_up * blade_local + Vec3(0, 0, 0.01), R_up) * rel.inverse();
-      move_to(lifted(in_bin, 0.12), cmd_width_, 1.0);
-      move_to(in_bin, cmd_width_, 0.8, false);
-      move_to(scooped, cmd_width_, 0.8, false);
-      move_to(lifted(scooped, 0.12), cmd_width_, 0.8);
+      move_to(lifted(in_bin, 0.12), cmd_width_, 0.8);
+      move_to(in_bin, cmd_width_, 0.6, false);
+      move_to(scooped, cmd_width_, 0.6, false);
+      move_to(lifted(scooped, 0.12), cmd_width_, 0.6);
       break;
     }
     case Skill::Type::Dump: {
@@ -155,10 +155,10 @@ void Expert::compile(const Skill& sk, const World& w) {
       const Pose level = make_pose(blade_goal - R * blade_local, R) * rel.inverse();
       const Mat3 R_roll = Eigen::AngleAxisd(1.7, R.col(0)).toRotationMatrix() * R;  // roll about the handle
       const Pose rolled = make_pose(blade_goal - R_roll * blade_local, R_roll) * rel.inverse();
-      move_to(level, cmd_width_, 1.0);
-      move_to(rolled, cmd_width_, 1.0, false);
-      wait(0.5);
-      move_to(level, cmd_width_, 1.0, false);
+      move_to(level, cmd_width_, 0.8);
+      move_to(rolled, cmd_width_, 0.8, false);
+      wait(0.3);
+      move_to(level, cmd_width_, 0.8, false);
       break;
     }
     case Skill::Type::Home:

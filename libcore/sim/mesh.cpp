@@ -204,8 +204,9 @@ const Visual& gripper_body_visual() {
     g.textures.push_back(cached_texture(kMetal, 0x505860, 11));
     g.textures.push_back(cached_texture(kSpeckle, 0xC8C8C8, 12));
     g.mesh.add_box(Vec3(0, 0, -0.075), Vec3(0.025, 0.062, 0.015), 0, 0.05);
-    add_cylinder(g.mesh, 0.04, -0.16, -0.09, 32, 1, 0.06);
-    add_cylinder(g.mesh, 0.045, -0.50, -0.16, 32, 1, 0.08);
+    add_cylinder(g.mesh, 0.04, -0.16, -0.09, 32, 1, 0.06);   // gripper body
+    add_cylinder(g.mesh, 0.03, -0.29, -0.16, 32, 1, 0.06);   // flange (the wrist camera sits beside it)
+    add_cylinder(g.mesh, 0.045, -0.60, -0.29, 32, 1, 0.08);  // last arm link
     return g;
   }();
   return v;
