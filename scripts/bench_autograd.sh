@@ -46,19 +46,22 @@ done
 echo "# load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
 
 median() { sort -g | awk '{v[NR] = $1} END {print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2}'; }
-printf '| shape | histpol ms/step | GFLOP/step | histpol GFLOP/s | %% of peak | PyTorch ms/step | speed-up |\n'
-printf '|---|---|---|---|---|---|---|\n'
+printf '| shape | histpol ms/step | GFLOP/step | histpol GFLOP/s | %% of peak | PyTorch ms/step | speed-up | histpol CPU ms/step | PyTorch CPU ms/step |\n'
+printf '|---|---|---|---|---|---|---|---|---|\n'
 for s in ${SHAPES//,/ }; do
   ours=$(awk -v s="$s" '$1 == s {print $2}' "$tmp/ours.txt" | median)
   gflop=$(awk -v s="$s" '$1 == s {print $4; exit}' "$tmp/ours.txt")
   peak=$(awk -v s="$s" '$1 == s {for (i = 1; i <= NF; i++) if ($i == "of") {print $(i + 1); exit}}' "$tmp/ours.txt")
   rate=$(awk -v g="$gflop" -v t="$ours" 'BEGIN {printf "%.1f", g / (t / 1000)}')
   pct=$(awk -v r="$rate" -v p="$peak" 'BEGIN {printf "%.1f", 100 * r / p}')
+  ours_cpu=$(awk -v s="$s" '$1 == s {for (i = 1; i <= NF; i++) if ($i == "cpu") {print $(i + 1); break}}' "$tmp/ours.txt" | median)
   if ((have_torch)); then
     theirs=$(awk -v s="$s" '$1 == s {print $2}' "$tmp/torch.txt" | median)
+    theirs_cpu=$(awk -v s="$s" '$1 == s {print $3}' "$tmp/torch.txt" | median)
     speedup=$(awk -v a="$ours" -v b="$theirs" 'BEGIN {printf "%.2fx", b / a}')
   else
-    theirs="n/a"; speedup="n/a"
+    theirs="n/a"; theirs_cpu="n/a"; speedup="n/a"
   fi
-  printf '| %s | %.1f | %s | %s | %s%% of %s | %s | %s |\n' "$s" "$ours" "$gflop" "$rate" "$pct" "$peak" "$theirs" "$speedup"
+  printf '| %s | %.1f | %s | %s | %s%% of %s | %s | %s | %s | %s |\n' "$s" "$ours" "$gflop" "$rate" \
+    "$pct" "$peak" "$theirs" "$speedup" "$ours_cpu" "$theirs_cpu"
 done

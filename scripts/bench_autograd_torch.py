@@ -6,7 +6,7 @@ Times one forward + backward + AdamW step of the same three models the C++ bench
 Benchmark-only: histpol's product and tests never import torch.
 
 Usage: bench_autograd_torch.py [--threads 2] [--steps 15] [--shapes a,b,c]
-Prints one line per shape: "<shape> <median ms/step>".
+Prints one line per shape: "<shape> <median ms/step> <median process-CPU ms/step>".
 """
 import argparse
 import math
@@ -89,17 +89,19 @@ def main():
     for name in args.shapes.split(","):
         model, loss_fn = MODELS[name]()
         opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
-        times = []
+        times, cpu = [], []
         for i in range(args.warmup + args.steps):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             opt.zero_grad(set_to_none=False)
             loss = loss_fn()
             loss.backward()
             opt.step()
             if i >= args.warmup:
                 times.append((time.perf_counter() - t0) * 1e3)
+                cpu.append((time.process_time() - c0) * 1e3)
         times.sort()
-        print(f"{name} {times[len(times) // 2]:.2f}", flush=True)
+        cpu.sort()
+        print(f"{name} {times[len(times) // 2]:.2f} {cpu[len(cpu) // 2]:.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <new>
@@ -83,12 +84,14 @@ void run(const std::string& shape, const Args& args) {
   };
   for (int i = 0; i < args.warmup; ++i) step();
   ag::reset_gemm_flops();
-  std::vector<double> ms;
+  std::vector<double> ms, cpu_ms;
   const auto pool_before = ag::pool_stats();
   const int64_t heap_before = g_heap_allocations.load();
   for (int i = 0; i < args.steps; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     step();
+    cpu_ms.push_back(1e3 * static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                      .count());
   }
@@ -96,13 +99,14 @@ void run(const std::string& shape, const Args& args) {
   const auto pool_after = ag::pool_stats();
   const double gflop = static_cast<double>(ag::gemm_flops()) / args.steps / 1e9;
   std::sort(ms.begin(), ms.end());
+  std::sort(cpu_ms.begin(), cpu_ms.end());
   const double median = ms[ms.size() / 2];
   const double peak = args.threads * args.fma_flops_per_cycle * args.clock_ghz;
   std::printf(
       "%-6s %9.2f ms/step  %7.2f GFLOP/step  %7.1f GFLOP/s  %5.1f%% of %.0f GFLOP/s peak  "
-      "params %lld  buffer mallocs/step %.2f  heap allocs/step %lld  [%s]\n",
+      "cpu %.2f ms/step  params %lld  buffer mallocs/step %.2f  heap allocs/step %lld  [%s]\n",
       shape.c_str(), median, gflop, gflop / (median / 1e3), 100.0 * gflop / (median / 1e3) / peak,
-      peak, static_cast<long long>(flat.size()),
+      peak, cpu_ms[cpu_ms.size() / 2], static_cast<long long>(flat.size()),
       static_cast<double>(pool_after.system_allocations - pool_before.system_allocations) /
           args.steps,
       static_cast<long long>(heap), m->description.c_str());
