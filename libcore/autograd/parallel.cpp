@@ -1,6 +1,8 @@
 // Thread-count state, the static parallel_for, and GEMM through Eigen's row-major maps.
 #include "libcore/autograd/parallel.hpp"
 
+#include "libcore/autograd/tensor.hpp"
+
 // Eigen's own GEMM threading is never used: gemm() below splits work itself.
 #define EIGEN_DONT_PARALLELIZE
 #include <Eigen/Core>
@@ -203,6 +205,29 @@ void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* 
   const double flops = 2.0 * static_cast<double>(m) * n * k;
   if (g_threads <= 1 || t_in_pool_job || flops < kParallelGemmFlops) {
     gemm_block(trans_a, trans_b, m, n, k, a, lda, b, ldb, c, n, accumulate);
+    return;
+  }
+  // A long reduction into a small C (weight gradients: k = batch rows): split k into fixed
+  // chunks with private partial products, summed in chunk order. Splitting C instead would
+  // re-pack the long operand once per block.
+  if (k >= 4 * std::max(m, n) && m * n <= (1 << 20)) {
+    const int64_t kchunk = std::max<int64_t>(256, ((k + 7) / 8 + 63) / 64 * 64);
+    const int64_t kchunks = (k + kchunk - 1) / kchunk;
+    Tensor partial = Tensor::empty({kchunks, m, n}, dtype_of<T>());
+    T* pp = partial.data<T>();
+    run_chunks(kchunks, [&](int64_t ci) {
+      const int64_t k0 = ci * kchunk, len = std::min(k, k0 + kchunk) - k0;
+      const T* ak = trans_a ? a + k0 * lda : a + k0;
+      const T* bk = trans_b ? b + k0 : b + k0 * ldb;
+      gemm_block(trans_a, trans_b, m, n, len, ak, lda, bk, ldb, pp + ci * m * n, n, false);
+    });
+    parallel_for(m * n, kElementwiseGrain, [&](int64_t lo, int64_t hi) {
+      for (int64_t i = lo; i < hi; ++i) {
+        T s = accumulate ? c[i] : T(0);
+        for (int64_t ci = 0; ci < kchunks; ++ci) s += pp[ci * m * n + i];
+        c[i] = s;
+      }
+    });
     return;
   }
   // Independent blocks of C instead of Eigen's lock-step parallel GEMM: one join per GEMM, and

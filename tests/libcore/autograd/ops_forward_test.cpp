@@ -100,3 +100,43 @@ TEST(OpsForward, ShapeErrorsAreReported) {
 
 }  // namespace
 }  // namespace histpol::ag
+
+namespace histpol::ag {
+namespace {
+
+// The parallel GEMM paths (split rows, split columns, split k) against a naive product, for
+// every transpose combination, overwriting and accumulating.
+TEST(Gemm, EveryParallelPathMatchesANaiveProduct) {
+  struct Case { int64_t m, n, k; };
+  for (const Case c : {Case{300, 200, 100}, Case{40, 500, 300}, Case{32, 48, 8000}}) {
+    const Tensor a = testing::random_tensor({c.m * c.k}, 1);
+    const Tensor b = testing::random_tensor({c.k * c.n}, 2);
+    for (int ta = 0; ta < 2; ++ta) {
+      for (int tb = 0; tb < 2; ++tb) {
+        std::vector<double> want(static_cast<size_t>(c.m * c.n), 0.5);
+        for (int64_t i = 0; i < c.m; ++i)
+          for (int64_t j = 0; j < c.n; ++j) {
+            double s = 0;
+            for (int64_t p = 0; p < c.k; ++p) {
+              const double av = ta ? a.at(p * c.m + i) : a.at(i * c.k + p);
+              const double bv = tb ? b.at(j * c.k + p) : b.at(p * c.n + j);
+              s += av * bv;
+            }
+            want[i * c.n + j] += s;
+          }
+        for (bool accumulate : {false, true}) {
+          std::vector<double> got(static_cast<size_t>(c.m * c.n), 0.5);
+          gemm<double>(ta, tb, c.m, c.n, c.k, a.data<double>(), b.data<double>(), got.data(),
+                       accumulate);
+          for (size_t i = 0; i < got.size(); ++i) {
+            ASSERT_NEAR(got[i], want[i] - (accumulate ? 0.0 : 0.5), 1e-9)
+                << c.m << "x" << c.n << "x" << c.k << " ta" << ta << " tb" << tb;
+          }
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace histpol::ag
