@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "formats/ingest/ingest.hpp"
+#include "formats/rise/rise_layout.hpp"
 #include "formats/store/store_validate.hpp"
 #include "libcore/sim/ground_truth.hpp"
 #include "libcore/sim/record.hpp"
@@ -89,6 +90,11 @@ TEST(Record, WritesTheRiseLayoutThatIngestAndValidateAccept) {
   EXPECT_TRUE(fs::is_directory(ep / "cam_750612070851" / "color"));
   EXPECT_TRUE(fs::is_directory(ep / "cam_043322070878" / "depth"));
   EXPECT_TRUE(fs::exists(s.calib_dir / "intrinsics.npy"));
+  // The pickled calibration gives back the rendering camera through RISE's projector chain.
+  const rise::Calibration calib = rise::read_calibration(s.calib_dir);
+  const CameraModel cam = default_global_camera(o.width, o.height);
+  EXPECT_LT((rise::T_base_cam(calib, cam.serial) - cam.T_base_cam.matrix()).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((calib.K.at(cam.serial) - cam.K()).cwiseAbs().maxCoeff(), 1e-9);
 
   ingest::IngestOptions io;
   io.source = out / "one_move";
