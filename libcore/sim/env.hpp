@@ -72,6 +72,7 @@ class SimEnv {
   int frame() const { return frame_; }
   int stage() const { return task_->stage(); }
   int num_decisions() const { return task_->num_decisions(); }
+  std::vector<int> relevant_objects() const { return task_->relevant_objects(world_); }
   const std::vector<DecisionRecord>& decisions() const { return task_->decisions(); }
   bool success() const { return task_->success(world_); }
   TrialResult result() const;

@@ -8,6 +8,7 @@
 #include "formats/npy/npy.hpp"
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
+#include "libcore/sim/task.hpp"
 
 namespace histpol::sim {
 namespace fs = std::filesystem;
@@ -109,6 +110,8 @@ void GroundTruthRecorder::write(const fs::path& dir, const SimEnv& env, const nl
     o["id"] = i + 1;
     j["objects"].push_back(o);
   }
+  j["task_objects"] = nlohmann::json::array();
+  for (int i : env.relevant_objects()) j["task_objects"].push_back(w.object(i).spec.name);
   j["timestamps_ms"] = timestamps_;
   int robot_start = 0;
   while (robot_start < T && preload_[static_cast<size_t>(robot_start)]) ++robot_start;
@@ -204,6 +207,37 @@ std::optional<std::pair<int, Vec3>> GroundTruthEpisode::locate_pixel(int frame, 
   if (id == 0 || id > num_objects() || z <= 0) return std::nullopt;
   const Vec3 p_cam((u - camera_.cx) * z / camera_.fx, (v - camera_.cy) * z / camera_.fy, z);
   return std::make_pair(id - 1, Vec3(object_pose(frame, id - 1).inverse() * (camera_.T_base_cam * p_cam)));
+}
+
+std::vector<PointState> GroundTruthEpisode::track(int object, const Vec3& p_local) {
+  std::vector<PointState> out;
+  out.reserve(static_cast<size_t>(num_frames()));
+  for (int f = 0; f < num_frames(); ++f) out.push_back(point_state(f, object, p_local));
+  return out;
+}
+
+std::vector<Vec3> GroundTruthEpisode::sample_surface_points(int frame, int object, int count, uint64_t seed) {
+  const RenderBuffers& b = render(frame);
+  std::vector<cv::Point> pixels;
+  cv::findNonZero(b.ids == (object + 1), pixels);
+  Rng rng(seed);
+  std::vector<Vec3> out;
+  for (int k = 0; k < count && !pixels.empty(); ++k) {  // without replacement
+    const size_t i = static_cast<size_t>(rng.below(static_cast<int>(pixels.size())));
+    if (auto hit = locate_pixel(frame, pixels[i].x, pixels[i].y); hit && hit->first == object) out.push_back(hit->second);
+    pixels[i] = pixels.back();
+    pixels.pop_back();
+  }
+  return out;
+}
+
+std::vector<std::string> GroundTruthEpisode::task_objects() const {
+  if (!scene_.contains("task_objects")) {
+    std::vector<std::string> all;
+    for (const auto& s : specs_) all.push_back(s.name);
+    return all;
+  }
+  return scene_.at("task_objects").get<std::vector<std::string>>();
 }
 
 }  // namespace histpol::sim

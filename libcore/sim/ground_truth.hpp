@@ -58,6 +58,13 @@ class GroundTruthEpisode {
   PointState point_state(int frame, int object, const Vec3& p_local);
   // The object and object-frame point seen at pixel (u, v) of a frame, if any.
   std::optional<std::pair<int, Vec3>> locate_pixel(int frame, int u, int v);
+  // The true track of one surface point: its state at every frame.
+  std::vector<PointState> track(int object, const Vec3& p_local);
+  // Up to `count` distinct surface points of `object` visible at `frame`, drawn uniformly from
+  // its pixels (as the paper samples query points inside a first-frame mask).
+  std::vector<Vec3> sample_surface_points(int frame, int object, int count, uint64_t seed);
+  // Names of the task-relevant objects (scene.json "task_objects").
+  std::vector<std::string> task_objects() const;
   // The exact render (colour, float depth, ids) of a frame.
   const RenderBuffers& render(int frame);
 

@@ -44,6 +44,12 @@ void Task::decide(bool correct, const std::string& choice, int frame) {
   else failed_ = true;
 }
 
+std::vector<int> Task::relevant_objects(const World& world) const {
+  std::vector<int> all(static_cast<size_t>(world.num_objects()));
+  for (int i = 0; i < world.num_objects(); ++i) all[static_cast<size_t>(i)] = i;
+  return all;
+}
+
 const std::vector<std::string>& task_names() {
   static const std::vector<std::string> names = {"add_salt",  "one_move",   "three_scoop", "swap_easy",
                                                  "swap_hard", "guess_easy", "guess_hard"};

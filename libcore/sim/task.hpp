@@ -72,6 +72,8 @@ class Task {
   // Judges one robot event (hand events are ignored by the caller).
   virtual void on_event(const Event& e, const World& world) = 0;
   virtual bool success(const World& world) const = 0;
+  // The task-relevant objects (the ones a tracker should follow, Sec. III-B): all by default.
+  virtual std::vector<int> relevant_objects(const World& world) const;
 
   // Number of decision points passed correctly in a row (0..num_decisions()).
   int stage() const { return stage_; }

@@ -59,6 +59,7 @@ class AddSalt : public Task {
     return stage() == 2 && w.object(bowl_).contents == 1 && !w.held_by_gripper(bottle_) &&
            tilt_of(w.pose(bottle_)) < 0.2;
   }
+  std::vector<int> relevant_objects(const World&) const override { return {bowl_, bottle_}; }  // not the cup
 
  private:
   int bowl_ = -1, bottle_ = -1, cup_ = -1, pours_ = 0;

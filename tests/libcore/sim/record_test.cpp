@@ -160,6 +160,16 @@ TEST(GroundTruth, SurfacePointsFollowTheObjectAndMatchTheRecordedDepth) {
   }
   EXPECT_GT(visible, 0);
   EXPECT_LE(visible, gt.num_frames());
+  // Sampled query points are visible where they were sampled, and the track API agrees.
+  const std::vector<Vec3> queries = gt.sample_surface_points(0, toy, 5, 1);
+  ASSERT_EQ(queries.size(), 5u);
+  for (const Vec3& q : queries) {
+    const std::vector<PointState> track = gt.track(toy, q);
+    ASSERT_EQ(static_cast<int>(track.size()), gt.num_frames());
+    EXPECT_TRUE(track[0].visible);
+  }
+  const auto names = gt.task_objects();
+  EXPECT_NE(std::find(names.begin(), names.end(), "toy_a"), names.end());
   fs::remove_all(out);
 }
 
