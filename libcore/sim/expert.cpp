@@ -218,6 +218,14 @@ Action Expert::act(const World& w) {
   const double phase = min_jerk(static_cast<double>(s.done) / s.steps);
   a.tcp = interpolate(s.from, s.to, phase);
   a.gripper_width_m = s.width_from + phase * (s.width_to - s.width_from);
+  // Operator drift: it decays while the gripper holds still so grasps and waits stay exact.
+  const double dt = 1.0 / opts_.control_hz;
+  const bool moving = (s.to.translation() - s.from.translation()).norm() > 1e-6;
+  const double decay = std::exp(-dt / opts_.tremor_time_s);
+  const double kick = opts_.tremor_m * std::sqrt(1.0 - decay * decay);
+  tremor_ *= moving ? decay : 0.5;
+  if (moving) tremor_ += Vec3(rng_.normal(kick), rng_.normal(kick), rng_.normal(kick));
+  a.tcp.translation() += tremor_ * std::sin(M_PI * phase);  // zero at the segment's ends
   if (s.done >= s.steps) segments_.pop_front();
   if (segments_.empty() && stopping_ && skills_.empty()) {
     finished_ = true;

@@ -21,6 +21,8 @@ struct ExpertOptions {
   double nominal_angular_rps = 1.3;
   double position_noise_m = 0.0015;          // per waypoint, Gaussian sigma
   double yaw_noise_rad = 0.015;
+  double tremor_m = 0.0008;                  // slow hand drift while moving (Ornstein-Uhlenbeck
+  double tremor_time_s = 0.5;                //   sigma and time constant), like a haptic device
   double pause_probability = 0.25;           // after each skill
   double max_pause_s = 0.6;
 };
@@ -65,6 +67,7 @@ class Expert {
   double cmd_width_ = 0.08;
   bool started_ = false;
   std::vector<std::string> choices_;
+  Vec3 tremor_ = Vec3::Zero();
 };
 
 }  // namespace histpol::sim
