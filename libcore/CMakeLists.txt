@@ -5,7 +5,7 @@
 add_subdirectory(base)
 histpol_cli_library(histpol_base)
 # Modules are added in dependency order; a module folder that does not exist yet is skipped.
-foreach(module geometry sim autograd nn optim perception trackeval policy runtime)
+foreach(module geometry sim autograd nn optim perception trackeval dataset policy runtime)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

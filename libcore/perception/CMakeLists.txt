@@ -8,6 +8,7 @@ add_library(histpol_perception
   point_sampling.cpp
   object_selection.cpp
   auto_objects.cpp
+  pcl_bridge.cpp
   point_tracker.cpp
   track_file.cpp
   track_stage.cpp
@@ -15,6 +16,8 @@ add_library(histpol_perception
 target_link_libraries(histpol_perception PUBLIC histpol_geometry histpol_store histpol_safetensors histpol_base
   Ceres::ceres opencv_core opencv_imgproc opencv_video opencv_features2d opencv_imgcodecs opencv_videoio
   ${PCL_LIBRARIES} nlohmann_json::nlohmann_json)
-target_include_directories(histpol_perception PUBLIC ${PCL_INCLUDE_DIRS})
-target_compile_definitions(histpol_perception PUBLIC ${PCL_DEFINITIONS})
+target_include_directories(histpol_perception PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(histpol_perception PRIVATE ${PCL_DEFINITIONS})
 histpol_cli_library(histpol_perception)
+# PCL's Eigen-aligned point clouds must be compiled with the flags Debian built PCL with.
+set_source_files_properties(pcl_bridge.cpp PROPERTIES COMPILE_OPTIONS "-march=x86-64;-mtune=generic")

@@ -1,0 +1,108 @@
+// Track datasets (`histpol dataset`): the training data of the history-aware policies.
+//
+// DS/dataset.json                        configuration, normalisation, episode list and split
+// DS/episodes/<episode>/actions.npy      F32 [T, 10] TCP xyz + rot6d + gripper at each frame (base)
+// DS/episodes/<episode>/tracks.npy       F32 [N, K, T, 3] absolute point tracks (base frame)
+// DS/episodes/<episode>/visible.npy      U8  [N, K, T]
+// DS/episodes/<episode>/obs_image.npy    U8  [T, H, W, 3] resized BGR frames     (--obs image)
+// DS/episodes/<episode>/cloud.npy        F32 [P, 6] xyz (base) + rgb in [0, 1]   (--obs cloud)
+// DS/episodes/<episode>/cloud_offsets.npy I64 [T + 1] frame t's points are rows [o[t], o[t+1])
+//
+// A sample at frame t (a robot frame, t >= robot_start_index) holds the observation at t, the
+// full track history of frames [0, t) including the pre-loaded frames, minus the d most recent
+// frames (random drop, d ~ U{0..drop_max}, training only, paper Sec. III-D), the action chunk
+// a_t ... a_{t+H-1} with a_t the TCP pose and gripper width of frame t + 1 (the last frame is
+// repeated past the end), and proprioception (frame t's pose and width).
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "formats/npy/npy_mmap.hpp"
+#include "libcore/dataset/normalization.hpp"
+
+namespace histpol {
+class ProgressBar;
+}
+
+namespace histpol::dataset {
+
+struct DatasetOptions {
+  std::filesystem::path store;
+  std::filesystem::path out;
+  std::string obs = "image";            // image | cloud
+  int image_width = 128, image_height = 96;
+  double voxel_m = 0.005;               // cloud voxel size (RISE: 5 mm)
+  int cloud_stride_px = 2;
+  int horizon = 20;                     // H
+  int drop_max = 15;                    // random drop of 0..15 recent track frames
+  double val_frac = 0.1;
+  uint64_t seed = 0;                    // for the episode split
+  std::string tracks = "3d";            // tracks_<variant>.safetensors to use
+  std::string camera;                   // default: the track file's camera
+  Normalization normalization;
+  bool progress = true;
+};
+
+struct DatasetSummary {
+  int episodes_train = 0, episodes_val = 0;
+  int64_t samples_train = 0, samples_val = 0;
+  int64_t frames = 0;
+  double elapsed_s = 0;
+};
+
+DatasetSummary build_dataset(const DatasetOptions& options);
+
+enum class Split { kTrain, kVal };
+
+struct Sample {
+  std::string episode;
+  int64_t frame = 0;
+  int drop = 0;                          // track frames removed
+  cv::Mat image;                         // CV_8UC3 (image datasets)
+  std::vector<float> cloud;              // P x 6 (cloud datasets)
+  std::vector<float> proprio;            // 10, normalised
+  std::vector<float> actions;            // H x 10, normalised
+  int num_objects = 0, points_per_object = 0, history = 0;  // N, K, L
+  std::vector<float> tracks;             // N x K x L x 3: normalised displacement from frame 0
+  std::vector<uint8_t> track_visible;    // N x K x L
+};
+
+struct AugmentOptions {
+  bool random_drop = true;
+  bool se3 = false;                      // rotation about z and xy translation (clouds, tracks, actions)
+  double max_yaw_rad = 0.5236;           // 30 degrees
+  double max_shift_m = 0.1;
+};
+
+class TrackDataset {
+ public:
+  static TrackDataset open(const std::filesystem::path& dir);
+  const nlohmann::json& config() const { return config_; }
+  const Normalization& normalization() const { return norm_; }
+  int horizon() const { return horizon_; }
+  int drop_max() const { return drop_max_; }
+  int64_t size(Split split) const;
+  // Training samples draw the drop (and augmentation) from `rng`; validation samples never drop.
+  Sample sample(Split split, int64_t index, std::mt19937_64& rng, const AugmentOptions& augment = {}) const;
+  Sample sample_at(const std::string& episode, int64_t frame, int drop) const;
+
+ private:
+  struct Episode;
+  Sample make_sample(const Episode& e, int64_t t, int drop, const Eigen::Matrix4d* T_aug) const;
+  std::filesystem::path dir_;
+  nlohmann::json config_;
+  Normalization norm_;
+  int horizon_ = 20, drop_max_ = 15;
+  std::string obs_;
+  std::vector<std::shared_ptr<Episode>> episodes_;
+  std::vector<std::pair<int, int64_t>> train_, val_;  // (episode, frame)
+};
+
+}  // namespace histpol::dataset

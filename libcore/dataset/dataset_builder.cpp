@@ -1,0 +1,119 @@
+// Builds a track dataset from a tracked store: decodes every frame once into the cache.
+#include <algorithm>
+#include <chrono>
+#include <opencv2/imgproc.hpp>
+
+#include "formats/npy/npy.hpp"
+#include "formats/store/store.hpp"
+#include "libcore/base/atomic_file.hpp"
+#include "libcore/base/error.hpp"
+#include "libcore/base/progress.hpp"
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/rotation6d.hpp"
+#include "libcore/geometry/camera.hpp"
+#include "libcore/perception/pcl_bridge.hpp"
+#include "libcore/perception/track_file.hpp"
+
+namespace histpol::dataset {
+namespace fs = std::filesystem;
+
+namespace {
+
+// Cropped to the workspace and voxel-downsampled (PCL VoxelGrid), rgb in [0, 1].
+void append_cloud(const cv::Mat& color, const cv::Mat& depth, const store::CameraInfo& cam, const Eigen::Matrix4d& T_base_cam,
+                  const DatasetOptions& o, std::vector<float>& out) {
+  std::vector<float> cloud;
+  const auto pin = geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height);
+  const Normalization& n = o.normalization;
+  for (const auto& p : geometry::depth_to_points(depth, pin, cam.depth_scale, o.cloud_stride_px)) {
+    const Eigen::Vector3d X = geometry::transform_point(T_base_cam, p.X_cam);
+    if ((X.array() < n.trans_min.array()).any() || (X.array() > n.trans_max.array()).any()) continue;
+    const cv::Vec3b c = color.at<cv::Vec3b>(p.v, p.u);
+    cloud.insert(cloud.end(), {static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()), c[2] / 255.f,
+                               c[1] / 255.f, c[0] / 255.f});
+  }
+  const std::vector<float> down = perception::pcl_bridge::voxel_downsample(cloud, o.voxel_m);
+  out.insert(out.end(), down.begin(), down.end());
+}
+
+}  // namespace
+
+DatasetSummary build_dataset(const DatasetOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  if (o.obs != "image" && o.obs != "cloud") throw Error("--obs must be image or cloud", ErrorContext{"", {}, "obs", {}});
+  if (o.horizon < 1 || o.drop_max < 0 || o.val_frac < 0 || o.val_frac >= 1)
+    throw Error("invalid dataset options (horizon >= 1, drop_max >= 0, 0 <= val_frac < 1)");
+  const store::Store st = store::Store::open(o.store);
+  std::vector<std::string> names = st.episode_names();
+  if (names.empty()) throw Error("store holds no episodes", in_file(o.store.string()));
+  // Deterministic split by a seeded shuffle of the sorted names.
+  std::vector<std::string> order = names;
+  std::mt19937_64 rng(o.seed);
+  std::shuffle(order.begin(), order.end(), rng);
+  const size_t n_val = names.size() > 1 ? std::max<size_t>(o.val_frac > 0 ? 1 : 0, static_cast<size_t>(o.val_frac * names.size())) : 0;
+  std::vector<std::string> val(order.begin(), order.begin() + static_cast<long>(n_val));
+
+  int64_t total = 0;
+  for (const auto& n : names) total += st.episode(n).num_frames();
+  ProgressBar progress("dataset", total, "frames", o.progress);
+  fs::create_directories(o.out / "episodes");
+  StagedDirectory::remove_stale(o.out / "episodes");
+  nlohmann::json config = {{"format", "histpol-track-dataset"}, {"format_version", 1}, {"store", fs::absolute(o.store).string()},
+                           {"obs", o.obs}, {"image_size", {o.image_width, o.image_height}}, {"voxel_m", o.voxel_m},
+                           {"horizon", o.horizon}, {"drop_max", o.drop_max}, {"val_frac", o.val_frac}, {"seed", o.seed},
+                           {"tracks", o.tracks}, {"normalization", o.normalization.to_json()},
+                           {"action", "xyz (base) + rotation-6D (first two rows of R) + gripper width; a_t = frame t+1"}};
+  DatasetSummary summary;
+  for (const auto& name : names) {
+    const store::Episode ep = st.episode(name);
+    const perception::TrackSet tracks = perception::read_tracks(perception::track_file_path(ep.dir(), o.tracks));
+    const std::string serial = o.camera.empty() ? tracks.camera : o.camera;
+    const store::CameraInfo& cam = ep.camera(serial);
+    const int64_t T = ep.num_frames();
+    if (tracks.frames != T) throw Error("tracks and episode disagree in length", ErrorContext{ep.dir().string(), {}, "tracks", "re-run histpol track"});
+    StagedDirectory staged(o.out / "episodes" / name);
+    std::vector<float> actions;
+    for (int64_t t = 0; t < T; ++t) {
+      const auto a = pose_to_action(pose7_to_matrix(ep.tcp_pose(t)), ep.gripper_width_m(t));
+      for (int k = 0; k < kActionDim; ++k) actions.push_back(static_cast<float>(a[k]));
+    }
+    npy::write<float>(staged.path() / "actions.npy", {T, kActionDim}, actions);
+    npy::write<float>(staged.path() / "tracks.npy", {tracks.num_objects(), tracks.points_per_object, T, 3}, tracks.points);
+    npy::write<uint8_t>(staged.path() / "visible.npy", {tracks.num_objects(), tracks.points_per_object, T}, tracks.visible);
+    std::vector<uint8_t> images;
+    std::vector<float> cloud;
+    std::vector<int64_t> offsets = {0};
+    for (int64_t t = 0; t < T; ++t) {
+      const cv::Mat color = ep.color(serial, t);
+      if (o.obs == "image") {
+        cv::Mat small;
+        cv::resize(color, small, {o.image_width, o.image_height}, 0, 0, cv::INTER_AREA);
+        images.insert(images.end(), small.data, small.data + small.total() * 3);
+      } else {
+        append_cloud(color, ep.depth(serial, t), cam, ep.T_base_cam(serial, t), o, cloud);
+        offsets.push_back(static_cast<int64_t>(cloud.size() / 6));
+      }
+      progress.add(1);
+    }
+    if (o.obs == "image") npy::write<uint8_t>(staged.path() / "obs_image.npy", {T, o.image_height, o.image_width, 3}, images);
+    else {
+      npy::write<float>(staged.path() / "cloud.npy", {static_cast<int64_t>(cloud.size() / 6), 6}, cloud);
+      npy::write<int64_t>(staged.path() / "cloud_offsets.npy", {T + 1}, offsets);
+    }
+    staged.commit();
+    const bool is_val = std::find(val.begin(), val.end(), name) != val.end();
+    const int64_t samples = std::max<int64_t>(0, T - 1 - ep.meta().robot_start_index);
+    config["episodes"].push_back({{"name", name}, {"frames", T}, {"robot_start_index", ep.meta().robot_start_index},
+                                  {"split", is_val ? "val" : "train"}, {"objects", tracks.objects},
+                                  {"points_per_object", tracks.points_per_object}, {"camera", serial}, {"task", ep.meta().task}});
+    (is_val ? summary.episodes_val : summary.episodes_train)++;
+    (is_val ? summary.samples_val : summary.samples_train) += samples;
+    summary.frames += T;
+  }
+  progress.finish();
+  write_file_atomic(o.out / "dataset.json", config.dump(2) + "\n");
+  summary.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
+}
+
+}  // namespace histpol::dataset

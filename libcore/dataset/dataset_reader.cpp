@@ -1,0 +1,154 @@
+// Sampling from a track dataset: memory-mapped caches, random drop and SE(3) augmentation.
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cstring>
+
+#include "libcore/base/atomic_file.hpp"
+#include "libcore/base/error.hpp"
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/rotation6d.hpp"
+
+namespace histpol::dataset {
+namespace fs = std::filesystem;
+
+struct TrackDataset::Episode {
+  std::string name;
+  int64_t frames = 0, robot_start = 0;
+  int N = 0, K = 0;
+  npy::MappedArray actions, tracks, visible;
+  std::optional<npy::MappedArray> images, cloud, cloud_offsets;
+  Episode(const fs::path& dir)
+      : actions(dir / "actions.npy"), tracks(dir / "tracks.npy"), visible(dir / "visible.npy") {}
+};
+
+TrackDataset TrackDataset::open(const fs::path& dir) {
+  TrackDataset d;
+  d.dir_ = dir;
+  try {
+    d.config_ = nlohmann::json::parse(read_file(dir / "dataset.json"));
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(std::string("invalid dataset.json: ") + e.what(), in_file((dir / "dataset.json").string()));
+  }
+  if (d.config_.value("format", "") != "histpol-track-dataset")
+    throw Error("not a histpol track dataset", ErrorContext{(dir / "dataset.json").string(), {}, "format", "build one with histpol dataset"});
+  d.norm_ = Normalization::from_json(d.config_.at("normalization"));
+  d.horizon_ = d.config_.at("horizon");
+  d.drop_max_ = d.config_.at("drop_max");
+  d.obs_ = d.config_.at("obs");
+  for (const auto& e : d.config_.at("episodes")) {
+    const fs::path ed = dir / "episodes" / e.at("name").get<std::string>();
+    auto ep = std::make_shared<Episode>(ed);
+    ep->name = e.at("name");
+    ep->frames = e.at("frames");
+    ep->robot_start = e.at("robot_start_index");
+    const auto& ts = ep->tracks.shape();
+    if (ts.size() != 4 || ts[2] != ep->frames || ep->actions.shape() != std::vector<int64_t>{ep->frames, kActionDim})
+      throw Error("cached arrays disagree with dataset.json", ErrorContext{ed.string(), {}, {}, "rebuild the dataset"});
+    ep->N = static_cast<int>(ts[0]);
+    ep->K = static_cast<int>(ts[1]);
+    if (d.obs_ == "image") ep->images.emplace(ed / "obs_image.npy");
+    else ep->cloud.emplace(ed / "cloud.npy"), ep->cloud_offsets.emplace(ed / "cloud_offsets.npy");
+    const int index = static_cast<int>(d.episodes_.size());
+    auto& list = e.at("split") == "val" ? d.val_ : d.train_;
+    for (int64_t t = std::max<int64_t>(1, ep->robot_start); t + 1 < ep->frames; ++t) list.emplace_back(index, t);
+    d.episodes_.push_back(std::move(ep));
+  }
+  return d;
+}
+
+int64_t TrackDataset::size(Split split) const {
+  return static_cast<int64_t>((split == Split::kTrain ? train_ : val_).size());
+}
+
+Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, const AugmentOptions& aug) const {
+  const auto& list = split == Split::kTrain ? train_ : val_;
+  if (index < 0 || index >= static_cast<int64_t>(list.size()))
+    throw Error("sample index out of range", ErrorContext{dir_.string(), index, split == Split::kTrain ? "train" : "val", {}});
+  const auto& [e, t] = list[static_cast<size_t>(index)];
+  int drop = 0;
+  std::optional<Eigen::Matrix4d> T_aug;
+  if (split == Split::kTrain) {
+    if (aug.random_drop) drop = std::uniform_int_distribution<int>(0, drop_max_)(rng);
+    if (aug.se3) {
+      std::uniform_real_distribution<double> u(-1, 1);
+      const Eigen::Vector3d center = (norm_.trans_min + norm_.trans_max) / 2;
+      Eigen::Matrix4d R = Eigen::Matrix4d::Identity();
+      R.topLeftCorner<3, 3>() = Eigen::AngleAxisd(aug.max_yaw_rad * u(rng), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      Eigen::Matrix4d to_center = Eigen::Matrix4d::Identity(), back = Eigen::Matrix4d::Identity();
+      to_center.topRightCorner<3, 1>() = -center;
+      back.topRightCorner<3, 1>() = center + Eigen::Vector3d(aug.max_shift_m * u(rng), aug.max_shift_m * u(rng), 0);
+      T_aug = back * R * to_center;  // rotate about the workspace centre, then shift
+    }
+  }
+  return make_sample(*episodes_[static_cast<size_t>(e)], t, drop, T_aug ? &*T_aug : nullptr);
+}
+
+Sample TrackDataset::sample_at(const std::string& episode, int64_t frame, int drop) const {
+  for (const auto& e : episodes_)
+    if (e->name == episode) {
+      if (frame < 1 || frame + 1 >= e->frames) throw Error("frame has no full sample", ErrorContext{episode, frame, {}, {}});
+      return make_sample(*e, frame, drop, nullptr);
+    }
+  throw Error("no episode '" + episode + "' in the dataset", in_file(dir_.string()));
+}
+
+Sample TrackDataset::make_sample(const Episode& e, int64_t t, int drop, const Eigen::Matrix4d* T_aug) const {
+  Sample s;
+  s.episode = e.name;
+  s.frame = t;
+  s.num_objects = e.N;
+  s.points_per_object = e.K;
+  s.history = static_cast<int>(std::max<int64_t>(1, t - drop));
+  s.drop = static_cast<int>(t - s.history);
+  const Eigen::Matrix3d R_aug = T_aug ? Eigen::Matrix3d(T_aug->topLeftCorner<3, 3>()) : Eigen::Matrix3d::Identity();
+  auto action_at = [&](int64_t f, std::vector<float>& out) {
+    double a[kActionDim];
+    for (int k = 0; k < kActionDim; ++k) a[k] = e.actions.at(f * kActionDim + k);
+    if (T_aug) {
+      Eigen::Matrix<double, 6, 1> r6;
+      for (int k = 0; k < 6; ++k) r6[k] = a[3 + k];
+      const Eigen::Vector3d p = R_aug * Eigen::Vector3d(a[0], a[1], a[2]) + T_aug->topRightCorner<3, 1>();
+      const auto r = rotation_to_6d(R_aug * rotation_from_6d(r6));
+      for (int k = 0; k < 3; ++k) a[k] = p[k];
+      for (int k = 0; k < 6; ++k) a[3 + k] = r[k];
+    }
+    norm_.normalize_action(a);
+    for (double v : a) out.push_back(static_cast<float>(v));
+  };
+  action_at(t, s.proprio);
+  for (int h = 0; h < horizon_; ++h) action_at(std::min<int64_t>(t + 1 + h, e.frames - 1), s.actions);
+  // History: frames [0, L) of every track, as displacement from the track's first frame
+  // (relative tracks only rotate under augmentation).
+  const int64_t T = e.frames;
+  s.tracks.reserve(static_cast<size_t>(e.N) * e.K * s.history * 3);
+  for (int n = 0; n < e.N; ++n)
+    for (int k = 0; k < e.K; ++k) {
+      const int64_t base = (static_cast<int64_t>(n) * e.K + k) * T;
+      const Eigen::Vector3d p0(e.tracks.at(base * 3), e.tracks.at(base * 3 + 1), e.tracks.at(base * 3 + 2));
+      for (int64_t f = 0; f < s.history; ++f) {
+        const int64_t i = (base + f) * 3;
+        const Eigen::Vector3d d = R_aug * (Eigen::Vector3d(e.tracks.at(i), e.tracks.at(i + 1), e.tracks.at(i + 2)) - p0);
+        const Eigen::Vector3d q = norm_.normalize_relative_track(d);
+        s.tracks.insert(s.tracks.end(), {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())});
+        s.track_visible.push_back(static_cast<uint8_t>(e.visible.at(base + f)));
+      }
+    }
+  if (e.images) {
+    const auto& shape = e.images->shape();
+    const int H = static_cast<int>(shape[1]), W = static_cast<int>(shape[2]);
+    const uint8_t* src = e.images->data() + static_cast<size_t>(t) * H * W * 3;
+    s.image = cv::Mat(H, W, CV_8UC3, const_cast<uint8_t*>(src)).clone();
+  } else {
+    const auto begin = static_cast<int64_t>(e.cloud_offsets->at(t)), end = static_cast<int64_t>(e.cloud_offsets->at(t + 1));
+    for (int64_t r = begin; r < end; ++r) {
+      Eigen::Vector3d X(e.cloud->at(r * 6), e.cloud->at(r * 6 + 1), e.cloud->at(r * 6 + 2));
+      if (T_aug) X = R_aug * X + T_aug->topRightCorner<3, 1>();
+      s.cloud.insert(s.cloud.end(), {static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()),
+                                     static_cast<float>(e.cloud->at(r * 6 + 3)), static_cast<float>(e.cloud->at(r * 6 + 4)),
+                                     static_cast<float>(e.cloud->at(r * 6 + 5))});
+    }
+  }
+  return s;
+}
+
+}  // namespace histpol::dataset

@@ -1,0 +1,38 @@
+// Normalisation maps and their JSON form.
+#include "libcore/dataset/normalization.hpp"
+
+#include <algorithm>
+
+namespace histpol::dataset {
+
+void Normalization::normalize_action(double* a) const {
+  for (int i = 0; i < 3; ++i) a[i] = (a[i] - trans_min[i]) / (trans_max[i] - trans_min[i]) * 2 - 1;
+  a[9] = a[9] / max_gripper_width_m * 2 - 1;
+}
+
+void Normalization::denormalize_action(double* a) const {
+  for (int i = 0; i < 3; ++i) a[i] = (a[i] + 1) / 2 * (trans_max[i] - trans_min[i]) + trans_min[i];
+  a[9] = (a[9] + 1) / 2 * max_gripper_width_m;
+}
+
+Eigen::Vector3d Normalization::normalize_relative_track(const Eigen::Vector3d& d) const {
+  return (d.array() / rel_track_range.array()).cwiseMax(-1.0).cwiseMin(1.0);
+}
+
+nlohmann::json Normalization::to_json() const {
+  auto v = [](const Eigen::Vector3d& x) { return std::vector<double>{x[0], x[1], x[2]}; };
+  return {{"trans_min", v(trans_min)}, {"trans_max", v(trans_max)}, {"max_gripper_width_m", max_gripper_width_m},
+          {"rel_track_range", v(rel_track_range)}, {"rotation", "6d, unnormalised"}};
+}
+
+Normalization Normalization::from_json(const nlohmann::json& j) {
+  auto v = [](const nlohmann::json& x) { return Eigen::Vector3d(x[0].get<double>(), x[1].get<double>(), x[2].get<double>()); };
+  Normalization n;
+  n.trans_min = v(j.at("trans_min"));
+  n.trans_max = v(j.at("trans_max"));
+  n.max_gripper_width_m = j.at("max_gripper_width_m");
+  n.rel_track_range = v(j.at("rel_track_range"));
+  return n;
+}
+
+}  // namespace histpol::dataset

@@ -1,0 +1,28 @@
+// RISE-style normalisation (reference-implementation.md Sec. 1.3, 2.3), stored with each dataset:
+//   xyz   -> (x - min) / (max - min) * 2 - 1 over a workspace box (RISE's TRANS_MIN / TRANS_MAX),
+//   width -> w / max_width * 2 - 1 (MAX_GRIPPER_WIDTH 0.11 m),
+//   rot6d -> unchanged,
+//   tracks: relative to each point's first position, divided by a per-axis range (RISE's
+//   REL_TRACK range), clipped to [-1, 1].
+#pragma once
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+namespace histpol::dataset {
+
+struct Normalization {
+  Eigen::Vector3d trans_min{0.1, -0.6, -0.1};   // base frame, metres (workspace widened for augmentation)
+  Eigen::Vector3d trans_max{1.0, 0.6, 0.6};
+  double max_gripper_width_m = 0.11;
+  Eigen::Vector3d rel_track_range{0.5, 0.5, 0.5};  // metres of displacement mapped to +-1
+
+  void normalize_action(double* a10) const;     // in place, 10-D
+  void denormalize_action(double* a10) const;
+  Eigen::Vector3d normalize_relative_track(const Eigen::Vector3d& displacement_m) const;
+
+  nlohmann::json to_json() const;
+  static Normalization from_json(const nlohmann::json& j);
+};
+
+}  // namespace histpol::dataset

@@ -1,0 +1,3 @@
+histpol_add_test(NAME dataset_test
+  SOURCES dataset_test.cpp ${CMAKE_SOURCE_DIR}/tests/formats/ingest/rise_fixture.cpp
+  LIBS histpol_dataset histpol_ingest histpol_perception histpol_rise)

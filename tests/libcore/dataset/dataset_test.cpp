@@ -1,0 +1,192 @@
+// Track datasets: random drop removes exactly the sampled frames, histories include the
+// pre-loaded frames, action chunks repeat the last frame, normalisation round-trips, and the
+// 6D rotation follows pytorch3d's convention.
+#include "libcore/dataset/dataset.hpp"
+
+#include <gtest/gtest.h>
+
+#include "formats/ingest/ingest.hpp"
+#include "libcore/base/error.hpp"
+#include "libcore/dataset/rotation6d.hpp"
+#include "libcore/perception/track_stage.hpp"
+#include "tests/formats/ingest/rise_fixture.hpp"
+
+using namespace histpol;
+using namespace histpol::dataset;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A 30-frame episode (the first 6 pre-loaded) tracked with end-effector points, as a dataset.
+struct Built {
+  fs::path dir;
+  test::RiseFixture fx;
+};
+
+const Built& built() {
+  static Built b = [] {
+    Built out;
+    out.dir = fs::temp_directory_path() / ("histpol_dataset_" + std::to_string(::getpid()));
+    fs::remove_all(out.dir);
+    out.fx.frames = 30;
+    out.fx.write_calibration(out.dir / "src");
+    out.fx.write_episode(out.dir / "src", "ep_a", out.fx.timestamp(6));
+    out.fx.write_episode(out.dir / "src", "ep_b", out.fx.timestamp(6));
+    ingest::IngestOptions io;
+    io.source = out.dir / "src";
+    io.out = out.dir / "store";
+    io.progress = false;
+    ingest::run_ingest(io);
+    perception::TrackStageOptions to;
+    to.store = out.dir / "store";
+    to.tracker.kind = perception::TrackerKind::kEndEffector;
+    to.variant = "ee";
+    to.progress = false;
+    perception::run_track_stage(to);
+    DatasetOptions d;
+    d.store = out.dir / "store";
+    d.out = out.dir / "ds";
+    d.tracks = "ee";
+    d.horizon = 8;
+    d.drop_max = 5;
+    d.val_frac = 0.5;
+    d.image_width = 32;
+    d.image_height = 24;
+    d.progress = false;
+    build_dataset(d);
+    return out;
+  }();
+  return b;
+}
+
+}  // namespace
+
+TEST(Rotation6d, FirstTwoRowsAndGramSchmidtRoundTrip) {
+  Pose7 p;
+  p << 0, 0, 0, 0.3, 0.5, -0.2, 0.78;
+  const Eigen::Matrix3d R = pose7_to_matrix(p).topLeftCorner<3, 3>();
+  const auto r6 = rotation_to_6d(R);
+  EXPECT_DOUBLE_EQ(r6[1], R(0, 1));
+  EXPECT_DOUBLE_EQ(r6[3], R(1, 0));
+  EXPECT_LT((rotation_from_6d(r6) - R).norm(), 1e-12);
+  Eigen::Matrix<double, 6, 1> noisy = r6 * 3.0;
+  noisy[4] += 0.2;  // any network output decodes to a rotation
+  const Eigen::Matrix3d Q = rotation_from_6d(noisy);
+  EXPECT_LT((Q * Q.transpose() - Eigen::Matrix3d::Identity()).norm(), 1e-12);
+  EXPECT_NEAR(Q.determinant(), 1.0, 1e-12);
+}
+
+TEST(Normalization, RoundTripsAndMapsTheWorkspaceToUnitRange) {
+  Normalization n;
+  double a[10] = {n.trans_min.x(), n.trans_max.y(), 0.25, 1, 0, 0, 0, 1, 0, 0.11};
+  double b[10];
+  std::copy(a, a + 10, b);
+  n.normalize_action(b);
+  EXPECT_DOUBLE_EQ(b[0], -1);
+  EXPECT_DOUBLE_EQ(b[1], 1);
+  EXPECT_DOUBLE_EQ(b[9], 1);
+  n.denormalize_action(b);
+  for (int i = 0; i < 10; ++i) EXPECT_NEAR(a[i], b[i], 1e-12);
+  EXPECT_EQ(Normalization::from_json(n.to_json()).trans_max, n.trans_max);
+}
+
+TEST(Dataset, SplitsEpisodesAndCountsRobotFramesOnly) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  // 30 frames, robot from frame 6: samples at t = 6 .. 28 (frame 29 has no next action).
+  EXPECT_EQ(ds.size(Split::kTrain), 23);
+  EXPECT_EQ(ds.size(Split::kVal), 23);
+  EXPECT_EQ(ds.horizon(), 8);
+  EXPECT_EQ(ds.config()["obs"], "image");
+}
+
+TEST(Dataset, DropRemovesExactlyTheMostRecentFrames) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  const Sample full = ds.sample_at("ep_a", 20, 0);
+  EXPECT_EQ(full.history, 20) << "frames [0, t) — pre-loaded frames included";
+  for (int d = 1; d <= 5; ++d) {
+    const Sample s = ds.sample_at("ep_a", 20, d);
+    ASSERT_EQ(s.history, 20 - d);
+    EXPECT_EQ(s.drop, d);
+    // Same tracks, just the last d frames missing.
+    const int N = s.num_objects, K = s.points_per_object;
+    for (int nk = 0; nk < N * K; ++nk)
+      for (int f = 0; f < s.history; ++f)
+        for (int c = 0; c < 3; ++c)
+          ASSERT_EQ(s.tracks[(static_cast<size_t>(nk) * s.history + f) * 3 + c],
+                    full.tracks[(static_cast<size_t>(nk) * full.history + f) * 3 + c]);
+  }
+  EXPECT_EQ(ds.sample_at("ep_a", 3, 10).history, 1) << "at least one frame of history remains";
+}
+
+TEST(Dataset, TracksAreDisplacementsFromTheFirstFrame) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  const Sample s = ds.sample_at("ep_a", 25, 0);
+  const auto& fx = built().fx;
+  // EE point 0 is the TCP itself: its normalised displacement is (tcp_f - tcp_0) / range.
+  const int f = 24;
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(s.tracks[static_cast<size_t>(f) * 3 + c],
+                std::clamp((fx.tcp(f)[c] - fx.tcp(0)[c]) / ds.normalization().rel_track_range[c], -1.0, 1.0), 1e-5);
+  EXPECT_EQ(s.track_visible[static_cast<size_t>(f)], 1);
+}
+
+TEST(Dataset, ActionChunkIsTheNextFramesWithTheLastRepeated) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  const auto& fx = built().fx;
+  const Sample s = ds.sample_at("ep_a", 26, 0);
+  ASSERT_EQ(s.actions.size(), 8u * 10u);
+  for (int h = 0; h < 8; ++h) {
+    const int frame = std::min(26 + 1 + h, 29);
+    double a[10];
+    for (int k = 0; k < 10; ++k) a[k] = s.actions[static_cast<size_t>(h) * 10 + k];
+    ds.normalization().denormalize_action(a);
+    EXPECT_NEAR(a[0], fx.tcp(frame)[0], 1e-6) << "h = " << h;
+    EXPECT_NEAR(a[9], fx.gripper_width_m(frame), 1e-6);
+  }
+  double p[10];
+  for (int k = 0; k < 10; ++k) p[k] = s.proprio[static_cast<size_t>(k)];
+  ds.normalization().denormalize_action(p);
+  EXPECT_NEAR(p[2], fx.tcp(26)[2], 1e-6) << "proprioception is frame t";
+  EXPECT_EQ(s.image.size(), cv::Size(32, 24));
+}
+
+TEST(Dataset, TrainingSamplesDrawDropsValidationNever) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  std::mt19937_64 rng(1);
+  std::set<int> drops;
+  for (int i = 0; i < 200; ++i) {
+    const Sample s = ds.sample(Split::kTrain, 15, rng);
+    EXPECT_GE(s.drop, 0);
+    EXPECT_LE(s.drop, 5);
+    drops.insert(s.drop);
+    EXPECT_EQ(ds.sample(Split::kVal, 15, rng).drop, 0);
+  }
+  EXPECT_EQ(drops.size(), 6u) << "every drop in U{0..5} occurs";
+  EXPECT_THROW(ds.sample(Split::kVal, 1000, rng), Error);
+}
+
+TEST(Dataset, Se3AugmentationMovesActionsAndTracksConsistently) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  AugmentOptions aug;
+  aug.se3 = true;
+  aug.random_drop = false;
+  std::mt19937_64 rng(7);
+  const Sample plain = ds.sample_at(ds.config()["episodes"][0]["split"] == "train" ? "ep_a" : "ep_b", 0 + 10, 0);
+  Sample moved;
+  for (int i = 0; i < 1000; ++i) {
+    moved = ds.sample(Split::kTrain, 4, rng, aug);  // frame 10 of the training episode
+    if (moved.frame == 10) break;
+  }
+  ASSERT_EQ(moved.frame, 10);
+  // Rigid motion preserves the distance travelled by the TCP over the chunk and by each track.
+  auto position = [&](const Sample& s, int h) {
+    double a[10];
+    for (int k = 0; k < 10; ++k) a[k] = s.actions[static_cast<size_t>(h) * 10 + k];
+    ds.normalization().denormalize_action(a);
+    return Eigen::Vector3d(a[0], a[1], a[2]);
+  };
+  EXPECT_NEAR((position(plain, 7) - position(plain, 0)).norm(), (position(moved, 7) - position(moved, 0)).norm(), 1e-6);
+  const Eigen::Vector3d t_plain(plain.tracks[27], plain.tracks[28], plain.tracks[29]);
+  const Eigen::Vector3d t_moved(moved.tracks[27], moved.tracks[28], moved.tracks[29]);
+  EXPECT_NEAR(t_plain.norm(), t_moved.norm(), 1e-5);
+}
