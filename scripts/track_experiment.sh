@@ -8,7 +8,9 @@ cd "$(dirname "$0")/.."
 episodes=${1:-3}
 work=${2:-$(mktemp -d)}
 bash scripts/build.sh >/dev/null
-histpol=build/bin/histpol
+mkdir -p "$work"
+cp build/bin/histpol "$work/histpol"  # a private copy: rebuilding the tree mid-run cannot disturb it
+histpol=$work/histpol
 tasks="add_salt one_move three_scoop swap_easy swap_hard guess_easy guess_hard"
 for task in $tasks; do
   if [ ! -d "$work/store_$task" ]; then
