@@ -2,7 +2,8 @@
 # README command 1: installs, builds and runs the main job end to end on the embedded default,
 # the built-in simulator. Today that is: record expert demonstrations of a memory task (with the
 # pre-loaded human-hand phase) -> ingest -> validate -> inspect -> track objects in 3D -> score
-# the tracks against ground truth; plus ingest of the committed RISE sample. It grows as the
+# the tracks against ground truth -> build the track dataset; plus ingest of the committed RISE
+# sample. It grows as the
 # dataset, training and deploy stages land.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,7 +25,9 @@ echo "== 3. track task objects in 3D (and the 2D ablation), score against ground
 "$histpol" track "$out/store" --tracker 2d
 "$histpol" track-eval "$out/store" --variant 3d
 "$histpol" track-eval "$out/store" --variant 2d
-echo "== 4. the committed real-format sample (RISE layout, real Kinect frame, real numpy pickles)"
+echo "== 4. build the track dataset (cached observations, track histories, action chunks)"
+"$histpol" dataset "$out/store" --out "$out/dataset" --val-frac 0.5
+echo "== 5. the committed real-format sample (RISE layout, real Kinect frame, real numpy pickles)"
 "$histpol" ingest sample_data/rise --out "$out/sample_store" --quiet
 "$histpol" validate "$out/sample_store" --quiet
 echo "main job done: $out (contact_sheet.png, store/episodes/*/tracks_3d.png)"
