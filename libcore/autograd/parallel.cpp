@@ -45,7 +45,7 @@ class Pool {
   }
 
   // Runs body(c) for c in [0, chunks) on the caller plus up to `helpers` workers.
-  void run(int64_t chunks, int helpers, const std::function<void(int64_t)>& body) {
+  void run(int64_t chunks, int helpers, FunctionRef<void(int64_t)> body) {
     std::lock_guard<std::mutex> lock(mutex_);  // one job at a time
     body_ = &body;
     done_.store(0, std::memory_order_relaxed);
@@ -104,13 +104,13 @@ class Pool {
   std::atomic<uint32_t> generation_{0};
   std::atomic<int64_t> done_{0};
   std::atomic<int> helpers_allowed_{0};
-  const std::function<void(int64_t)>* body_ = nullptr;
+  const FunctionRef<void(int64_t)>* body_ = nullptr;
 };
 
 thread_local bool t_in_pool_job = false;
 
 // Runs body over chunks on the pool; nested calls (from inside a chunk) run inline.
-void run_chunks(int64_t chunks, const std::function<void(int64_t)>& body) {
+void run_chunks(int64_t chunks, FunctionRef<void(int64_t)> body) {
   const int threads = static_cast<int>(std::min<int64_t>(g_threads, chunks));
   if (threads <= 1 || t_in_pool_job || chunks > 0xFFFF) {
     for (int64_t c = 0; c < chunks; ++c) body(c);
@@ -118,7 +118,7 @@ void run_chunks(int64_t chunks, const std::function<void(int64_t)>& body) {
   }
   Pool& pool = Pool::instance();
   pool.resize(g_threads);
-  const std::function<void(int64_t)> guarded = [&](int64_t c) {
+  const auto guarded = [&](int64_t c) {
     const bool outer = t_in_pool_job;
     t_in_pool_job = true;
     body(c);
@@ -135,7 +135,7 @@ int num_threads() { return g_threads; }
 int64_t gemm_flops() { return g_gemm_flops.load(); }
 void reset_gemm_flops() { g_gemm_flops.store(0); }
 
-void parallel_for(int64_t n, int64_t grain, const std::function<void(int64_t, int64_t)>& body) {
+void parallel_for(int64_t n, int64_t grain, FunctionRef<void(int64_t, int64_t)> body) {
   if (n <= 0) return;
   grain = std::max<int64_t>(grain, 1);
   // Chunk boundaries depend only on n and grain, never on the thread count, so the same

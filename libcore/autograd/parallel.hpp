@@ -4,9 +4,32 @@
 #pragma once
 
 #include <cstdint>
-#include <functional>
+#include <memory>
+#include <type_traits>
+#include <utility>
 
 namespace histpol::ag {
+
+// A non-owning reference to a callable: unlike std::function it never allocates, which keeps
+// the per-op parallel loops off the heap. The callable must outlive the call.
+template <class Sig>
+class FunctionRef;
+template <class R, class... Args>
+class FunctionRef<R(Args...)> {
+ public:
+  template <class F>
+    requires(!std::is_same_v<std::remove_cvref_t<F>, FunctionRef>)
+  FunctionRef(F&& f)  // NOLINT: implicit, like std::function
+      : object_(const_cast<void*>(static_cast<const void*>(std::addressof(f)))),
+        call_([](void* o, Args... args) -> R {
+          return (*static_cast<std::remove_reference_t<F>*>(o))(std::forward<Args>(args)...);
+        }) {}
+  R operator()(Args... args) const { return call_(object_, std::forward<Args>(args)...); }
+
+ private:
+  void* object_;
+  R (*call_)(void*, Args...);
+};
 
 // Below this many elements a loop runs on one thread; forking costs more than it saves.
 constexpr int64_t kElementwiseGrain = 32768;
@@ -16,7 +39,7 @@ int num_threads();
 
 // Calls body(begin, end) on contiguous, statically assigned chunks of [0, n). Runs inline when
 // n < grain, when one thread is configured, or when already inside a parallel region.
-void parallel_for(int64_t n, int64_t grain, const std::function<void(int64_t, int64_t)>& body);
+void parallel_for(int64_t n, int64_t grain, FunctionRef<void(int64_t, int64_t)> body);
 
 // C[m,n] (+)= op(A) * op(B), all row-major and contiguous. op(A) is m x k: A is stored m x k, or
 // k x m when trans_a. op(B) is k x n: B is stored k x n, or n x k when trans_b.
