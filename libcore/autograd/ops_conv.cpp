@@ -128,17 +128,21 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
     for (int64_t o = 0; o < O; ++o)
       for (int64_t c = 0; c < g.C; ++c)
         for (int64_t t = 0; t < KK; ++t) pwp[(o * KK + t) * g.C + c] = pw0[(o * g.C + c) * KK + t];
-    Tensor rows = Tensor::empty({g.N * P, O}, x.dtype());  // [pixel, out channel]
-    gemm<T>(false, true, g.N * P, O, ckk, col.data<T>(), pwp, rows.data<T>(), false);
+    // out_t [O, N*P] = W [O, ckk] x col^T: Eigen then runs with the long pixel axis as its
+    // row dimension (its micro-kernel is 48 rows tall; O rarely is a multiple of 48), and every
+    // (n, o) plane of the NCHW output is one contiguous run of out_t.
+    Tensor out_t = Tensor::empty({O, g.N * P}, x.dtype());
+    gemm<T>(false, true, O, g.N * P, ckk, pwp, col.data<T>(), out_t.data<T>(), false);
     Tensor out = Tensor::empty({g.N, O, g.OH, g.OW}, x.dtype());
-    const T* pr = rows.data<T>();
+    const T* pt = out_t.data<T>();
     const T* pb = has_bias ? bias.data().data<T>() : nullptr;
     T* po = out.data<T>();
     parallel_for(g.N * O, 1, [&](int64_t b, int64_t e) {
       for (int64_t no = b; no < e; ++no) {
         const int64_t n = no / O, o = no % O;
         const T add = pb ? pb[o] : T(0);
-        for (int64_t p = 0; p < P; ++p) po[no * P + p] = pr[(n * P + p) * O + o] + add;
+        const T* src = pt + o * g.N * P + n * P;
+        for (int64_t p = 0; p < P; ++p) po[no * P + p] = src[p] + add;
       }
     });
     Tensor keep_col = weight.requires_grad() ? col : Tensor();
@@ -146,19 +150,19 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
     const Var& b_or_x = has_bias ? bias : x;
     return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape()](const Tensor& gout,
                                                                          GradNode& n) {
-      // Back to [pixel, out channel] layout, the GEMM-friendly one.
-      Tensor grow = Tensor::empty({g.N * P, O}, gout.dtype());
+      // Back to the [O, N*P] layout of out_t: contiguous runs again.
+      Tensor g_t = Tensor::empty({O, g.N * P}, gout.dtype());
       const T* pg = gout.data<T>();
-      T* pgr = grow.data<T>();
-      parallel_for(g.N * P, 64, [&](int64_t b, int64_t e) {
-        for (int64_t np = b; np < e; ++np) {
-          const int64_t s = np / P, p = np % P;
-          for (int64_t o = 0; o < O; ++o) pgr[np * O + o] = pg[(s * O + o) * P + p];
+      T* pgt = g_t.data<T>();
+      parallel_for(g.N * O, 1, [&](int64_t b, int64_t e) {
+        for (int64_t no = b; no < e; ++no) {
+          const int64_t s = no / O, o = no % O;
+          std::copy_n(pg + no * P, P, pgt + o * g.N * P + s * P);
         }
       });
-      if (n.needs(1)) {  // dW = G^T col, in [O, KH, KW, C] order, then back to torch's layout
+      if (n.needs(1)) {  // dW = G_t col, in [O, KH, KW, C] order, then back to torch's layout
         Tensor dw_perm = Tensor::empty({O, ckk}, gout.dtype());
-        gemm<T>(true, false, O, ckk, g.N * P, pgr, keep_col.data<T>(), dw_perm.data<T>(), false);
+        gemm<T>(false, false, O, ckk, g.N * P, pgt, keep_col.data<T>(), dw_perm.data<T>(), false);
         write_grad<T>(n, 1, sw, [&](T* dw, bool acc) {
           const T* src = dw_perm.data<T>();
           for (int64_t o = 0; o < O; ++o)
@@ -172,17 +176,17 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
       }
       if (has_bias) {
         write_grad<T>(n, 2, Shape{O}, [&](T* db, bool acc) {
-          std::vector<T> s(static_cast<size_t>(O), T(0));
-          for (int64_t np = 0; np < g.N * P; ++np) {
-            const T* row = pgr + np * O;
-            for (int64_t o = 0; o < O; ++o) s[o] += row[o];
+          for (int64_t o = 0; o < O; ++o) {
+            T s = 0;
+            const T* row = pgt + o * g.N * P;
+            for (int64_t i = 0; i < g.N * P; ++i) s += row[i];
+            db[o] = acc ? db[o] + s : s;
           }
-          for (int64_t o = 0; o < O; ++o) db[o] = acc ? db[o] + s[o] : s[o];
         });
       }
       if (n.needs(0)) {
         Tensor dcol = Tensor::empty({g.N * P, ckk}, gout.dtype());
-        gemm<T>(false, false, g.N * P, ckk, O, pgr, keep_w.data<T>(), dcol.data<T>(), false);
+        gemm<T>(true, false, g.N * P, ckk, O, pgt, keep_w.data<T>(), dcol.data<T>(), false);
         Tensor dx_nhwc = Tensor::zeros({g.N, g.H, g.W, g.C}, gout.dtype());
         col2im(g, dcol.data<T>(), dx_nhwc.data<T>());
         Tensor dx = Tensor::empty({g.N, g.C, g.H, g.W}, gout.dtype());
