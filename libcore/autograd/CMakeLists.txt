@@ -19,7 +19,7 @@ add_library(histpol_autograd
   gradcheck.cpp
 )
 target_include_directories(histpol_autograd PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(histpol_autograd PUBLIC histpol_base Eigen3::Eigen OpenMP::OpenMP_CXX)
+target_link_libraries(histpol_autograd PUBLIC histpol_base Eigen3::Eigen Threads::Threads)
 # Release builds of the whole engine use -O3; -ffast-math is avoided on purpose (NaN handling
 # and reduction order must match the float64 gradient checks).
 target_compile_options(histpol_autograd PRIVATE $<$<CONFIG:Release>:-O3>)

@@ -1,4 +1,5 @@
-// Thread-count state, the static parallel_for, and GEMM through Eigen's row-major maps.
+// The worker pool, parallel_for, and GEMM as independent single-threaded Eigen products on
+// row-major blocks.
 #include "libcore/autograd/parallel.hpp"
 
 #include "libcore/autograd/tensor.hpp"

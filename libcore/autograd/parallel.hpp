@@ -1,6 +1,7 @@
-// Threading for the engine: one thread count (default 2) drives both Eigen's GEMM and the
-// element-wise loops. Work is split statically, so results depend only on the thread count,
-// never on scheduling: a fixed seed and thread count give bit-identical runs.
+// Threading for the engine: one thread count (default 2) and one persistent pool serve GEMMs and
+// element-wise loops alike. Work is cut into chunks whose boundaries depend only on the shape,
+// never on the thread count or on scheduling, so runs are bit-identical for a fixed seed, and
+// even across thread counts.
 #pragma once
 
 #include <cstdint>
@@ -37,8 +38,9 @@ constexpr int64_t kElementwiseGrain = 32768;
 void set_num_threads(int threads);
 int num_threads();
 
-// Calls body(begin, end) on contiguous, statically assigned chunks of [0, n). Runs inline when
-// n < grain, when one thread is configured, or when already inside a parallel region.
+// Calls body(begin, end) on contiguous chunks of [0, n), each at least `grain` long, spread over
+// the pool. Runs inline when there is one chunk, one thread, or when called from inside a
+// chunk. Bodies must not throw: kernels validate their arguments before the parallel loop.
 void parallel_for(int64_t n, int64_t grain, FunctionRef<void(int64_t, int64_t)> body);
 
 // C[m,n] (+)= op(A) * op(B), all row-major and contiguous. op(A) is m x k: A is stored m x k, or
