@@ -362,21 +362,22 @@ std::vector<uint8_t> encode(const DType& dtype, const std::vector<int64_t>& shap
 }
 
 template <typename T>
-void write(const std::filesystem::path& path, const std::vector<int64_t>& shape, std::span<const T> values) {
+void write(const std::filesystem::path& path, const std::vector<int64_t>& shape, std::span<const T> values, bool durable) {
   int64_t n = 1;
   for (int64_t d : shape) n *= d;
   if (n != static_cast<int64_t>(values.size()))
     throw Error("NPY write: shape does not match the number of values", in_file(path.string()));
   const auto bytes = std::as_bytes(values);
   write_file_atomic(path, encode(dtype_of<T>(), shape,
-                                 std::span(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size())));
+                                 std::span(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size())),
+                    durable);
 }
 
-template void write<double>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const double>);
-template void write<float>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const float>);
-template void write<int64_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const int64_t>);
-template void write<int32_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const int32_t>);
-template void write<uint8_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const uint8_t>);
-template void write<uint16_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const uint16_t>);
+template void write<double>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const double>, bool);
+template void write<float>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const float>, bool);
+template void write<int64_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const int64_t>, bool);
+template void write<int32_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const int32_t>, bool);
+template void write<uint8_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const uint8_t>, bool);
+template void write<uint16_t>(const std::filesystem::path&, const std::vector<int64_t>&, std::span<const uint16_t>, bool);
 
 }  // namespace histpol::npy

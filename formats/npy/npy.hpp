@@ -63,9 +63,10 @@ std::vector<uint8_t> encode(const DType& dtype, const std::vector<int64_t>& shap
 std::vector<uint8_t> encode_header(const DType& dtype, const std::vector<int64_t>& shape,
                                    bool fortran_order = false);
 
+// Atomic (temp + rename); `durable = false` skips the fsync (see write_file_atomic).
 template <typename T>
 void write(const std::filesystem::path& path, const std::vector<int64_t>& shape,
-           std::span<const T> values);
+           std::span<const T> values, bool durable = true);
 
 // Converts one element at `src` (stored with `dtype`) to double.
 double element_to_double(const uint8_t* src, const DType& dtype);

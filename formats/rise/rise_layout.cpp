@@ -163,9 +163,10 @@ void EpisodeWriter::write_camera_frame(const std::string& serial, int64_t timest
   if (color_bgr.type() != CV_8UC3 || depth.type() != CV_16UC1)
     throw Error("RISE frames need CV_8UC3 colour and CV_16UC1 depth", ErrorContext{cam.string(), timestamp_ms, {}, {}});
   const std::string name = std::to_string(timestamp_ms) + ".png";
-  const std::vector<int> fast = {cv::IMWRITE_PNG_COMPRESSION, 1};
-  if (!cv::imwrite((cam / "color" / name).string(), color_bgr, fast) ||
-      !cv::imwrite((cam / "depth" / name).string(), depth, fast))
+  // No PNG parameters: OpenCV 4.6 then takes its speed path (SUB filter, Z_BEST_SPEED), about
+  // 1.8x faster than any explicit compression level, for files ~35 % larger (measured in
+  // docs/benchmarks.md#simulator).
+  if (!cv::imwrite((cam / "color" / name).string(), color_bgr) || !cv::imwrite((cam / "depth" / name).string(), depth))
     throw Error("cannot write frame PNGs", ErrorContext{cam.string(), timestamp_ms, {}, "check free disk space"});
 }
 
@@ -176,8 +177,10 @@ void EpisodeWriter::write_lowdim(int64_t timestamp_ms, const Eigen::Matrix<doubl
   const std::string name = std::to_string(timestamp_ms) + ".npy";
   for (const std::string& serial : serials_) {
     const fs::path cam = dir_ / ("cam_" + serial);
-    npy::write<double>(cam / "tcp" / name, {7}, pose);
-    npy::write<double>(cam / "gripper_command" / name, {3}, gripper);
+    // A recording is not an atomic unit (real recorders write frames as they come), so per-frame
+    // files skip the fsync: two fsyncs per frame cost more than rendering it.
+    npy::write<double>(cam / "tcp" / name, {7}, pose, /*durable=*/false);
+    npy::write<double>(cam / "gripper_command" / name, {3}, gripper, /*durable=*/false);
   }
 }
 

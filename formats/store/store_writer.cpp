@@ -71,14 +71,14 @@ void EpisodeWriter::write_depth_png(const std::string& serial, int64_t i, std::s
 
 void EpisodeWriter::write_color(const std::string& serial, int64_t i, const cv::Mat& bgr) {
   std::vector<uint8_t> png;
-  cv::imencode(".png", bgr, png, {cv::IMWRITE_PNG_COMPRESSION, 1});
+  cv::imencode(".png", bgr, png);  // OpenCV's PNG speed path (see rise_layout.cpp)
   write_color_png(serial, i, png);
 }
 
 void EpisodeWriter::write_depth(const std::string& serial, int64_t i, const cv::Mat& depth_u16) {
   if (depth_u16.type() != CV_16UC1) throw Error("depth must be 16-bit single channel", ErrorContext{"", i, "depth", {}});
   std::vector<uint8_t> png;
-  cv::imencode(".png", depth_u16, png, {cv::IMWRITE_PNG_COMPRESSION, 1});
+  cv::imencode(".png", depth_u16, png);
   write_depth_png(serial, i, png);
 }
 

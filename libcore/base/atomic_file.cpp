@@ -23,7 +23,7 @@ void fsync_path(const fs::path& path, int flags) {
 }
 }  // namespace
 
-void write_file_atomic(const fs::path& path, std::span<const uint8_t> bytes) {
+void write_file_atomic(const fs::path& path, std::span<const uint8_t> bytes, bool durable) {
   const fs::path tmp = path.string() + ".tmp-" + std::to_string(::getpid());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
@@ -36,7 +36,7 @@ void write_file_atomic(const fs::path& path, std::span<const uint8_t> bytes) {
       throw Error("write failed (disk full?)", in_file(tmp));
     }
   }
-  fsync_path(tmp, O_RDONLY);
+  if (durable) fsync_path(tmp, O_RDONLY);
   std::error_code ec;
   fs::rename(tmp, path, ec);
   if (ec) {
@@ -45,8 +45,8 @@ void write_file_atomic(const fs::path& path, std::span<const uint8_t> bytes) {
   }
 }
 
-void write_file_atomic(const fs::path& path, std::string_view text) {
-  write_file_atomic(path, std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()));
+void write_file_atomic(const fs::path& path, std::string_view text, bool durable) {
+  write_file_atomic(path, std::span(reinterpret_cast<const uint8_t*>(text.data()), text.size()), durable);
 }
 
 std::string read_file(const fs::path& path) {

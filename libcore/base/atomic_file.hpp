@@ -10,9 +10,11 @@
 
 namespace histpol {
 
-// Writes `bytes` to `path` via `path.tmp-<pid>` + fsync + rename.
-void write_file_atomic(const std::filesystem::path& path, std::span<const uint8_t> bytes);
-void write_file_atomic(const std::filesystem::path& path, std::string_view text);
+// Writes `bytes` to `path` via `path.tmp-<pid>` + fsync + rename. `durable = false` skips the
+// fsync: for files inside a staging directory that is itself published by one rename, where
+// a crash discards the whole directory anyway.
+void write_file_atomic(const std::filesystem::path& path, std::span<const uint8_t> bytes, bool durable = true);
+void write_file_atomic(const std::filesystem::path& path, std::string_view text, bool durable = true);
 
 // Reads a whole (small) file; throws histpol::Error naming the file when it cannot.
 std::string read_file(const std::filesystem::path& path);

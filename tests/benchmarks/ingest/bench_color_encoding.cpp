@@ -27,13 +27,15 @@ struct Row {
   double psnr_db = 0;
 };
 
+// level < 0: no parameters, which makes OpenCV 4.6 use its speed path (SUB filter, Z_BEST_SPEED).
 Row png_row(const char* name, const std::vector<cv::Mat>& frames, int level, bool depth) {
   std::vector<double> enc, dec;
   double bytes = 0;
   for (const cv::Mat& f : frames) {
     std::vector<uint8_t> buf;
     auto t = Clock::now();
-    cv::imencode(".png", f, buf, {cv::IMWRITE_PNG_COMPRESSION, level});
+    if (level < 0) cv::imencode(".png", f, buf);
+    else cv::imencode(".png", f, buf, {cv::IMWRITE_PNG_COMPRESSION, level});
     enc.push_back(ms_since(t));
     bytes += static_cast<double>(buf.size());
     t = Clock::now();
@@ -83,12 +85,12 @@ int main(int argc, char** argv) {
   for (int i = 0; i < n; ++i) source.frame(i, colors[i], depths[i]);
   const auto tmp = std::filesystem::temp_directory_path() / "histpol_bench_color.mp4";
   std::vector<Row> rows = {
-      png_row("colour PNG, zlib level 1 (store default)", colors, 1, false),
-      png_row("colour PNG, zlib level 3 (OpenCV default)", colors, 3, false),
+      png_row("colour PNG, no parameters: OpenCV speed path (store default)", colors, -1, false),
+      png_row("colour PNG, zlib level 1", colors, 1, false),
       png_row("colour PNG, zlib level 9", colors, 9, false),
       video_row("colour H.264 MP4 (libx264 via OpenCV, lossy)", colors, tmp, cv::VideoWriter::fourcc('a', 'v', 'c', '1')),
       video_row("colour MPEG-4 Part 2 MP4 (mp4v, lossy)", colors, tmp, cv::VideoWriter::fourcc('m', 'p', '4', 'v')),
-      png_row("depth PNG 16-bit, zlib level 1 (store default)", depths, 1, true),
+      png_row("depth PNG 16-bit, OpenCV speed path (store default)", depths, -1, true),
   };
   std::filesystem::remove(tmp);
   std::printf("%d frames, 640x480, median per frame\n\n", n);
