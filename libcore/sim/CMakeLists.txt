@@ -15,6 +15,7 @@ add_library(histpol_sim
   ground_truth.cpp
   record.cpp
   view.cpp
+  evaluate.cpp
 )
 target_include_directories(histpol_sim PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(histpol_sim PUBLIC histpol_base histpol_npy histpol_rise Eigen3::Eigen Threads::Threads

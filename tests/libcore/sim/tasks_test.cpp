@@ -4,6 +4,7 @@
 
 #include "libcore/base/error.hpp"
 #include "libcore/sim/env.hpp"
+#include "libcore/sim/evaluate.hpp"
 
 namespace histpol::sim {
 namespace {
@@ -149,6 +150,41 @@ TEST(Tasks, PouredContentsAreInvisible) {
 }
 
 TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
+
+}  // namespace
+}  // namespace histpol::sim
+
+namespace histpol::sim {
+namespace {
+
+// A policy that never moves: it must fail D1 of every task ("remain idle").
+class IdlePolicy : public Policy {
+ public:
+  Action act(const Observation& obs) override {
+    Action a;
+    a.tcp = from_pose7(obs.tcp);
+    a.gripper_width_m = obs.gripper_width_m;
+    return a;
+  }
+  int preload_frames = 0;
+  void observe_preload(const Observation&) override { ++preload_frames; }
+};
+
+TEST(Evaluate, ExpertPolicyScoresPerfectlyAndIdleScoresZero) {
+  EvaluateOptions o;
+  o.sim.task = "guess_hard";
+  o.seeds = {1, 2, 3, 4};
+  o.render = false;
+  ExpertPolicy expert;
+  const EvaluateSummary good = evaluate(o, expert);
+  EXPECT_DOUBLE_EQ(good.metrics.sr, 1.0);
+  EXPECT_DOUBLE_EQ(good.metrics.da, 1.0);
+  IdlePolicy idle;
+  const EvaluateSummary bad = evaluate(o, idle);
+  EXPECT_DOUBLE_EQ(bad.metrics.sr, 0.0);
+  EXPECT_DOUBLE_EQ(bad.metrics.da, 0.0);
+  EXPECT_GT(idle.preload_frames, 4 * 50);  // it saw the pre-loaded memory
+}
 
 }  // namespace
 }  // namespace histpol::sim
