@@ -240,25 +240,38 @@ std::vector<uint8_t> serialize(const std::vector<TensorToWrite>& tensors,
     const size_t sa = dtype_size(a->dtype), sb = dtype_size(b->dtype);
     return sa != sb ? sa > sb : a->name < b->name;
   });
+  // Built by appending: GCC 12 warns falsely (-Wrestrict) on "literal" + std::string chains.
   std::string header = "{";
   bool first = true;
   if (!metadata.empty()) {
     header += "\"__metadata__\":{";
     bool first_meta = true;
     for (const auto& [k, v] : metadata) {
-      header += (first_meta ? "" : ",") + json::quote(k) + ":" + json::quote(v);
+      if (!first_meta) header += ',';
+      header += json::quote(k);
+      header += ':';
+      header += json::quote(v);
       first_meta = false;
     }
-    header += "}";
+    header += '}';
     first = false;
   }
   uint64_t offset = 0;
   for (const TensorToWrite* t : order) {
-    header += (first ? "" : ",") + json::quote(t->name) + ":{\"dtype\":\"" + dtype_name(t->dtype) +
-              "\",\"shape\":[";
-    for (size_t i = 0; i < t->shape.size(); ++i) header += (i ? "," : "") + std::to_string(t->shape[i]);
-    header += "],\"data_offsets\":[" + std::to_string(offset) + "," +
-              std::to_string(offset + t->data.size()) + "]}";
+    if (!first) header += ',';
+    header += json::quote(t->name);
+    header += ":{\"dtype\":\"";
+    header += dtype_name(t->dtype);
+    header += "\",\"shape\":[";
+    for (size_t i = 0; i < t->shape.size(); ++i) {
+      if (i) header += ',';
+      header += std::to_string(t->shape[i]);
+    }
+    header += "],\"data_offsets\":[";
+    header += std::to_string(offset);
+    header += ',';
+    header += std::to_string(offset + t->data.size());
+    header += "]}";
     offset += t->data.size();
     first = false;
   }
