@@ -32,11 +32,10 @@ for t in tasks:
     s3 = json.load(open(f"{work}/track_{t}_3d.json"))
     dump[t] = {"3d": e3, "2d": e2, "track_3d": s3}
     rows.append(f"| {t} | {100*e3['within_2cm']:.1f} | {100*e2['within_2cm']:.1f} | {100*e3['within_1cm']:.1f} | {100*e3['within_4cm']:.1f} | "
-                f"{100*e3['APD_3D']:.1f} / {100*e2['APD_3D']:.1f} | {100*e3['OA']:.1f} / {100*e2['OA']:.1f} | {100*e3['AJ_3D']:.1f} / {100*e2['AJ_3D']:.1f} | "
-                f"{1000*s3['tracking_s']/max(1,s3['frames']):.1f} |")
+                f"{100*e3['APD_3D']:.1f} / {100*e2['APD_3D']:.1f} | {100*e3['OA']:.1f} / {100*e2['OA']:.1f} | {100*e3['AJ_3D']:.1f} / {100*e2['AJ_3D']:.1f} |")
 print(f"{episodes} episodes per task, 640x480, default depth noise.\n")
-print("| task | 3D <2 cm % | 2D <2 cm % | 3D <1 cm % | 3D <4 cm % | APD_3D 3D / 2D | OA 3D / 2D | 3D-AJ 3D / 2D | 3D ms/frame |")
-print("|---|---|---|---|---|---|---|---|---|")
+print("| task | 3D <2 cm % | 2D <2 cm % | 3D <1 cm % | 3D <4 cm % | APD_3D 3D / 2D | OA 3D / 2D | 3D-AJ 3D / 2D |")
+print("|---|---|---|---|---|---|---|---|")
 print("\n".join(rows))
 json.dump(dump, open("docs/results-tracking.json", "w"), indent=2)
 PY
