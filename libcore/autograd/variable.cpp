@@ -74,6 +74,10 @@ void Var::backward(bool retain_graph) const {
 
 void Var::backward(const Tensor& seed, bool retain_graph) const {
   if (!node_) throw Error("backward on a Var that does not require a gradient");
+  if (node_->released) {
+    throw Error("backward through a graph that was already freed",
+                ErrorContext{{}, {}, {}, "pass retain_graph = true to the earlier backward"});
+  }
   // Iterative post-order DFS: deep graphs (long sequences of ops) must not overflow the stack.
   // `order` holds owning pointers: releasing a node's inputs below may drop the last other
   // reference to a node that has yet to run.
@@ -104,6 +108,7 @@ void Var::backward(const Tensor& seed, bool retain_graph) const {
       // Frees saved activations and this node's gradient as soon as they are consumed.
       node->backward = nullptr;
       node->inputs.clear();
+      node->released = true;
     }
   }
 }

@@ -98,6 +98,13 @@ TEST(Autograd, RetainGraphAllowsASecondBackward) {
   for (int64_t i = 0; i < 2; ++i) EXPECT_NEAR(x.grad().at(i), 2 * std::exp(x.data().at(i)), 1e-12);
 }
 
+TEST(Autograd, SecondBackwardThroughAFreedGraphThrows) {
+  Var x = leaf({2}, 13);
+  Var y = sum(exp(x));
+  y.backward();
+  EXPECT_THROW(y.backward(), Error);
+}
+
 TEST(Autograd, BackwardOfNonScalarNeedsASeed) {
   Var x = leaf({2}, 12);
   EXPECT_THROW((x * x).backward(), Error);
