@@ -2,6 +2,8 @@
 #include "libcore/perception/track_stage.hpp"
 
 #include <atomic>
+#include <condition_variable>
+#include <deque>
 #include <chrono>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
@@ -114,6 +116,59 @@ void render_strip(const store::Episode& ep, const std::string& serial, const Tra
   write_file_atomic(out, std::span<const uint8_t>(png));
 }
 
+// Decodes frames 1..T-1 on its own thread, at most kDepth frames ahead of the consumer.
+class FramePrefetcher {
+ public:
+  FramePrefetcher(const store::Episode& ep, const std::string& serial, int64_t frames)
+      : thread_([this, &ep, serial, frames] {
+          for (int64_t i = 1; i < frames; ++i) {
+            Item item;
+            try {
+              item.color = ep.color(serial, i);
+              item.depth = ep.depth(serial, i);
+            } catch (...) {
+              item.error = std::current_exception();
+            }
+            std::unique_lock lock(mutex_);
+            space_.wait(lock, [&] { return queue_.size() < kDepth || stop_; });
+            if (stop_) return;
+            queue_.push_back(std::move(item));
+            ready_.notify_one();
+          }
+        }) {}
+  ~FramePrefetcher() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    space_.notify_all();
+    thread_.join();
+  }
+  void next(cv::Mat& color, cv::Mat& depth) {
+    std::unique_lock lock(mutex_);
+    ready_.wait(lock, [&] { return !queue_.empty(); });
+    Item item = std::move(queue_.front());
+    queue_.pop_front();
+    space_.notify_one();
+    lock.unlock();
+    if (item.error) std::rethrow_exception(item.error);
+    color = item.color;
+    depth = item.depth;
+  }
+
+ private:
+  static constexpr size_t kDepth = 8;
+  struct Item {
+    cv::Mat color, depth;
+    std::exception_ptr error;
+  };
+  std::mutex mutex_;
+  std::condition_variable ready_, space_;
+  std::deque<Item> queue_;
+  bool stop_ = false;
+  std::thread thread_;  // last: starts after the queue exists
+};
+
 struct EpisodeResult {
   int64_t frames = 0;
   double tracking_s = 0;
@@ -159,9 +214,12 @@ EpisodeResult track_episode(const store::Episode& ep, const TrackStageOptions& o
   std::vector<FrameTracks> frames;
   frames.reserve(static_cast<size_t>(T));
   double tracking_s = 0;
+  // PNG decoding costs several times the tracking itself: a reader thread decodes ahead.
+  FramePrefetcher prefetch(ep, serial, T);
   for (int64_t i = 0; i < T; ++i) {
-    const cv::Mat color = i == 0 ? color0 : ep.color(serial, i);
-    const cv::Mat depth = i == 0 ? depth0 : ep.depth(serial, i);
+    cv::Mat color, depth;
+    if (i == 0) color = color0, depth = depth0;
+    else prefetch.next(color, depth);
     const TrackerFrame f{color, depth, ep.T_base_cam(serial, i), ep.tcp_pose(i)};
     const auto start = Clock::now();
     frames.push_back(i == 0 ? tracker.start(f, queries) : tracker.update(f));
