@@ -10,11 +10,10 @@
 #include <vector>
 
 #include "libcore/autograd/dtype.hpp"
+#include "libcore/autograd/shape.hpp"
 #include "libcore/autograd/storage.hpp"
 
 namespace histpol::ag {
-
-using Shape = std::vector<int64_t>;
 
 int64_t shape_numel(const Shape& shape);
 std::string shape_str(const Shape& shape);

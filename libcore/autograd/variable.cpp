@@ -1,7 +1,7 @@
 // The tape: gradient accumulation, topological ordering and the backward sweep.
 #include "libcore/autograd/variable.hpp"
 
-#include <unordered_set>
+#include <atomic>
 
 namespace histpol::ag {
 namespace {
@@ -81,15 +81,20 @@ void Var::backward(const Tensor& seed, bool retain_graph) const {
   // Iterative post-order DFS: deep graphs (long sequences of ops) must not overflow the stack.
   // `order` holds owning pointers: releasing a node's inputs below may drop the last other
   // reference to a node that has yet to run.
+  // Visited marks live in the nodes (an epoch per traversal), so the sort allocates no set.
+  static std::atomic<uint64_t> epochs{0};
+  const uint64_t epoch = ++epochs;
   std::vector<GradNodePtr> order;
-  std::unordered_set<GradNode*> seen;
   std::vector<std::pair<GradNodePtr, size_t>> stack{{node_, 0}};
-  seen.insert(node_.get());
+  node_->visit_epoch = epoch;
   while (!stack.empty()) {
     auto& top = stack.back();
     if (top.second < top.first->inputs.size()) {
       GradNodePtr child = top.first->inputs[top.second++];
-      if (child && seen.insert(child.get()).second) stack.emplace_back(std::move(child), 0);
+      if (child && child->visit_epoch != epoch) {
+        child->visit_epoch = epoch;
+        stack.emplace_back(std::move(child), 0);
+      }
     } else {
       order.push_back(std::move(top.first));
       stack.pop_back();

@@ -23,6 +23,7 @@ struct GradNode {
   BackwardFn backward;               // empty for leaves
   bool grad_is_buffer = false;       // grad is a caller-owned buffer: always accumulate in place
   bool released = false;             // backward already ran and freed this node's closure
+  uint64_t visit_epoch = 0;          // marks nodes seen by the current backward's traversal
 
   bool needs(size_t i) const { return i < inputs.size() && inputs[i] != nullptr; }
   // Adds `g` (shape of input i's data) into input i's gradient; see accumulate_grad.
