@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -62,6 +63,10 @@ EpisodePlan plan_rh20t(const SourceEpisode& episode, const IngestOptions& option
 int64_t write_plan(const EpisodePlan& plan, const IngestOptions& options, ProgressBar* progress);
 
 // Shared helpers for the readers.
+// `root` itself when it is an episode, else every episode folder below it (sorted; calib/ and
+// cam_* folders are not searched).
+std::vector<SourceEpisode> discover_episodes(const std::filesystem::path& root,
+                                             const std::function<bool(const std::filesystem::path&)>& is_episode);
 std::filesystem::path find_calib_root(const std::filesystem::path& episode_dir);
 int64_t parse_timestamp_stem(const std::filesystem::path& file);
 // Scales K when the frames are smaller than the calibration's resolution (e.g. 1280x720 K for

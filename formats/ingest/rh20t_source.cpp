@@ -87,19 +87,7 @@ std::vector<int64_t> int_list(const Value& v, const fs::path& file, const std::s
 
 }  // namespace
 
-std::vector<SourceEpisode> discover_rh20t(const fs::path& root) {
-  if (!fs::is_directory(root)) throw Error("source is not a directory", in_file(root.string()));
-  if (is_rh20t_scene(root)) return {{root.filename().string(), root}};
-  std::vector<fs::path> dirs;
-  for (const auto& e : fs::recursive_directory_iterator(root)) {
-    const std::string name = e.path().filename().string();
-    if (e.is_directory() && name != "calib" && name.rfind("cam_", 0) != 0 && is_rh20t_scene(e.path())) dirs.push_back(e.path());
-  }
-  std::sort(dirs.begin(), dirs.end());
-  std::vector<SourceEpisode> out;
-  for (const auto& d : dirs) out.push_back({d.filename().string(), d});
-  return out;
-}
+std::vector<SourceEpisode> discover_rh20t(const fs::path& root) { return discover_episodes(root, is_rh20t_scene); }
 
 EpisodePlan plan_rh20t(const SourceEpisode& source, const IngestOptions& options) {
   EpisodePlan plan;

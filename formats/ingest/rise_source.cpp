@@ -134,21 +134,26 @@ double depth_scale_for(const std::string& serial, const std::map<std::string, do
                                                                         "pass --depth-scale " + serial + "=1000 (units per metre)"});
 }
 
-std::vector<SourceEpisode> discover_rise(const fs::path& root) {
-  std::vector<SourceEpisode> out;
+std::vector<SourceEpisode> discover_episodes(const fs::path& root, const std::function<bool(const fs::path&)>& is_episode) {
   if (!fs::is_directory(root)) throw Error("source is not a directory", in_file(root.string()));
-  if (is_rise_episode(root)) return {{root.filename().string(), root}};
+  if (is_episode(root)) return {{root.filename().string(), root}};
   std::vector<fs::path> dirs;
-  for (const auto& e : fs::recursive_directory_iterator(root)) {
-    if (!e.is_directory()) continue;
-    const std::string name = e.path().filename().string();
-    if (name == "calib" || name.rfind("cam_", 0) == 0) continue;
-    if (is_rise_episode(e.path())) dirs.push_back(e.path());
+  for (auto it = fs::recursive_directory_iterator(root); it != fs::recursive_directory_iterator(); ++it) {
+    if (!it->is_directory()) continue;
+    const std::string name = it->path().filename().string();
+    if (name == "calib" || name.rfind("cam_", 0) == 0) {
+      it.disable_recursion_pending();
+      continue;
+    }
+    if (is_episode(it->path())) dirs.push_back(it->path());
   }
   std::sort(dirs.begin(), dirs.end());
+  std::vector<SourceEpisode> out;
   for (const auto& d : dirs) out.push_back({d.filename().string(), d});
   return out;
 }
+
+std::vector<SourceEpisode> discover_rise(const fs::path& root) { return discover_episodes(root, is_rise_episode); }
 
 EpisodePlan plan_rise(const SourceEpisode& source, const IngestOptions& options) {
   EpisodePlan plan;
