@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <memory>
 #include <random>
+#include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -28,6 +29,9 @@ struct ObjectState {
   std::shared_ptr<const std::vector<cv::Mat>> key_pyramid;
   std::vector<cv::Point2f> key_px;
   std::vector<uint8_t> key_valid;
+  // Re-detection: ORB descriptors of first-frame keypoints with their frame-0 base positions.
+  cv::Mat descriptors;
+  std::vector<Eigen::Vector3d> descriptor_model;
 };
 
 double depth_at(const cv::Mat& depth, double u, double v, double scale) {
@@ -94,6 +98,11 @@ struct OnlineTracker::State {
   }
 
   void anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f);
+  void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed);
+  cv::Ptr<cv::ORB> orb = cv::ORB::create(500);
+  int detected_frame = -1;                   // the frame `frame_keypoints` belong to
+  std::vector<cv::KeyPoint> frame_keypoints;
+  cv::Mat frame_descriptors;
 
   FrameTracks output(const TrackerFrame& f) {
     FrameTracks out;
@@ -244,6 +253,65 @@ struct OnlineTracker::State {
   }
 };
 
+// A lost object is searched for in the whole frame: its first-frame ORB descriptors are matched
+// (Lowe ratio 0.8), matches are lifted to 3D and a RANSAC/Kabsch motion with a clear consensus
+// re-places the object; its points are then re-acquired at their new projections.
+void OnlineTracker::State::redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed) {
+  if (o.descriptors.rows < opt.redetect_min_inliers) return;
+  if (detected_frame != frames) {
+    frame_keypoints.clear();
+    orb->detectAndCompute(gray, cv::noArray(), frame_keypoints, frame_descriptors);
+    detected_frame = frames;
+  }
+  if (frame_descriptors.empty()) return;
+  cv::BFMatcher matcher(cv::NORM_HAMMING);
+  std::vector<std::vector<cv::DMatch>> knn;
+  matcher.knnMatch(o.descriptors, frame_descriptors, knn, 2);
+  std::vector<Eigen::Vector3d> model, observed;
+  for (const auto& m : knn) {
+    if (m.size() < 2 || m[0].distance > 0.8f * m[1].distance) continue;
+    const cv::Point2f p = frame_keypoints[static_cast<size_t>(m[0].trainIdx)].pt;
+    const double z = depth_at(f.depth, p.x, p.y, depth_scale);
+    if (z <= 0) continue;
+    model.push_back(o.descriptor_model[static_cast<size_t>(m[0].queryIdx)]);
+    observed.push_back(lift(p, z, f.T_base_cam));
+  }
+  const int n = static_cast<int>(model.size());
+  if (n < opt.redetect_min_inliers) return;
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<size_t> pick(0, model.size() - 1);
+  Eigen::Matrix4d best = Eigen::Matrix4d::Identity();
+  int best_count = 0;
+  for (int it = 0; it < 200; ++it) {
+    const size_t a = pick(rng), b = pick(rng), c = pick(rng);
+    if (a == b || b == c || a == c) continue;
+    if ((model[a] - model[b]).norm() < 0.01 || (model[a] - model[c]).norm() < 0.01) continue;
+    const Eigen::Matrix4d T = kabsch({model[a], model[b], model[c]}, {observed[a], observed[b], observed[c]});
+    int count = 0;
+    for (size_t j = 0; j < model.size(); ++j) count += (geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m;
+    if (count > best_count) best = T, best_count = count;
+  }
+  if (best_count < opt.redetect_min_inliers || 4 * best_count < n) return;
+  std::vector<Eigen::Vector3d> m2, o2;
+  for (size_t j = 0; j < model.size(); ++j)
+    if ((geometry::transform_point(best, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
+  o.T = fit_rigid(m2, o2, best, opt.fit).T;
+  o.velocity = Eigen::Matrix4d::Identity();
+  o.lost_frames = 0;
+  o.key_pyramid.reset();  // the next frame starts a new keyframe
+  const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+  for (size_t i = 0; i < o.model.size(); ++i) {
+    const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, geometry::transform_point(o.T, o.model[i]));
+    o.locked[i] = 0;
+    if (Xc.z() <= 0) continue;
+    const Eigen::Vector2d uv = cam.project(Xc);
+    if (!cam.in_image(uv)) continue;
+    o.px[i] = cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y()));
+    const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
+    o.locked[i] = d > 0 && std::abs(d - Xc.z()) < opt.inlier_m;
+  }
+}
+
 void OnlineTracker::State::anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f) {
   auto make_keyframe = [&] {
     o.key_pyramid = std::make_shared<const std::vector<cv::Mat>>(cur);
@@ -353,6 +421,17 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
       o.locked.push_back(1);
     }
     o.last_2d_points.assign(o.model.begin(), o.model.begin() + o.num_queries);
+    if (s.opt.kind == TrackerKind::k3d && s.opt.redetect_every > 0) {
+      std::vector<cv::KeyPoint> keypoints;
+      cv::Mat descriptors;
+      s.orb->detectAndCompute(gray, q.mask > 0, keypoints, descriptors);
+      for (size_t j = 0; j < keypoints.size(); ++j) {
+        const double z = depth_at(f.depth, keypoints[j].pt.x, keypoints[j].pt.y, s.depth_scale);
+        if (z <= 0) continue;
+        o.descriptors.push_back(descriptors.row(static_cast<int>(j)));
+        o.descriptor_model.push_back(s.lift(keypoints[j].pt, z, f.T_base_cam));
+      }
+    }
     if (s.opt.kind == TrackerKind::k2d) {
       o.model.resize(static_cast<size_t>(o.num_queries));
       o.px.resize(static_cast<size_t>(o.num_queries));
@@ -436,6 +515,8 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
       s.update_3d(o, tracked, good, followed, f, predicted[k], (static_cast<uint64_t>(s.frames) << 16) ^ k,
                   static_cast<double>(hidden) / std::max<size_t>(1, n));
       if (s.opt.keyframe_anchoring) s.anchor_to_keyframe(o, cur, f);
+      if (s.opt.redetect_every > 0 && o.lost_frames >= 2 && s.frames % s.opt.redetect_every == 0)
+        s.redetect(o, cur[0], f, (static_cast<uint64_t>(s.frames) << 20) ^ (k + 7));
       continue;
     }
     // 2D variant: follow Lucas-Kanade; read depth where it lands.

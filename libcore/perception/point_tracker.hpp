@@ -42,6 +42,8 @@ struct TrackerOptions {
   double max_step_m = 0.2;          // larger per-frame object motions are rejected as implausible
   double velocity_damping = 0.7;    // the motion prediction assumes the last motion slows down
   bool keyframe_anchoring = true;   // also match against the last keyframe (removes drift)
+  int redetect_every = 3;           // search the whole frame for a lost object every N frames (0: never)
+  int redetect_min_inliers = 8;
   RigidFitOptions fit;
   std::vector<Eigen::Vector3d> ee_points_tcp = {{0, 0, 0}, {0, 0.03, 0}, {0, -0.03, 0}, {0, 0, -0.05}, {0, 0, -0.1}};
 };

@@ -41,6 +41,8 @@ nlohmann::json tracker_config_json(const TrackStageOptions& o) {
       {"max_step_m", t.max_step_m},
       {"velocity_damping", t.velocity_damping},
       {"keyframe_anchoring", t.keyframe_anchoring},
+      {"redetect_every", t.redetect_every},
+      {"redetect_min_inliers", t.redetect_min_inliers},
       {"loss", t.fit.loss == RigidFitOptions::Loss::kHuber ? "huber" : "cauchy"},
       {"loss_scale_m", t.fit.loss_scale_m},
       {"camera", o.camera},
