@@ -1,6 +1,7 @@
 # autograd: tensors, reverse-mode autodiff and the differentiable ops the policies train with.
 add_library(histpol_autograd
   storage.cpp
+  small_alloc.cpp
   tensor.cpp
   parallel.cpp
   variable.cpp

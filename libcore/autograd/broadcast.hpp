@@ -10,14 +10,14 @@
 namespace histpol::ag::detail {
 
 Shape broadcast_shapes(const Shape& a, const Shape& b);
-// Element strides of `in` seen through `out`'s index space; 0 on broadcast dimensions.
-std::vector<int64_t> broadcast_strides(const Shape& in, const Shape& out);
+// Element strides of `in` seen through `out`'s index space; 0 on broadcast dimensions. (Shape is
+// reused as an inline array of strides.)
+Shape broadcast_strides(const Shape& in, const Shape& out);
 
 // Calls f(out_index, a_offset, b_offset) for every element of `out`, rows in parallel. The
 // last dimension is the inner loop so the common bias-add case runs contiguously.
 template <class F>
-void for_each_broadcast(const Shape& out, const std::vector<int64_t>& sa,
-                        const std::vector<int64_t>& sb, F&& f) {
+void for_each_broadcast(const Shape& out, const Shape& sa, const Shape& sb, F&& f) {
   const int64_t nd = static_cast<int64_t>(out.size());
   const int64_t inner = nd ? out[nd - 1] : 1;
   const int64_t rows = inner ? shape_numel(out) / inner : 0;

@@ -72,7 +72,7 @@ Var reshape(const Var& a, Shape shape);  // one entry may be -1
 Var flatten(const Var& a, int64_t start_dim = 0, int64_t end_dim = -1);
 Var unsqueeze(const Var& a, int64_t dim);
 Var squeeze(const Var& a, int64_t dim);
-Var permute(const Var& a, const std::vector<int64_t>& order);
+Var permute(const Var& a, const Shape& order);
 Var transpose(const Var& a, int64_t dim0, int64_t dim1);
 Var concat(const std::vector<Var>& parts, int64_t dim);
 Var stack(const std::vector<Var>& parts, int64_t dim);

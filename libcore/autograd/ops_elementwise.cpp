@@ -22,8 +22,8 @@ Shape broadcast_shapes(const Shape& a, const Shape& b) {
   return out;
 }
 
-std::vector<int64_t> broadcast_strides(const Shape& in, const Shape& out) {
-  std::vector<int64_t> strides(out.size(), 0);
+Shape broadcast_strides(const Shape& in, const Shape& out) {
+  Shape strides(out.size(), 0);
   int64_t s = 1;
   for (int64_t i = static_cast<int64_t>(in.size()) - 1; i >= 0; --i) {
     const size_t o = out.size() - in.size() + static_cast<size_t>(i);
@@ -39,7 +39,6 @@ Tensor sum_to_shape(const Tensor& t, const Shape& shape) {
   if (t.shape() == shape) return t;
   Tensor out = Tensor::zeros(shape, t.dtype());
   const auto so = detail::broadcast_strides(shape, t.shape());
-  const std::vector<int64_t> st(t.shape().size(), 0);
   dispatch_float(t.dtype(), [&]<class T>() {
     const T* src = t.data<T>();
     T* dst = out.data<T>();

@@ -117,7 +117,7 @@ Var masked_fill(const Var& a, const Tensor& mask, double value) {
   {
     const uint8_t* pm = mask.data<uint8_t>();
     uint8_t* pf = full_mask.data<uint8_t>();
-    const std::vector<int64_t> zero(a.shape().size(), 0);
+    const Shape zero(a.shape().size(), 0);
     if (a.ndim() == 0) {
       pf[0] = pm[0];
     } else {

@@ -1,6 +1,7 @@
 // Fused multi-head attention reading heads in place from packed projections (see ops.hpp).
 // Per (batch, head) task: S = Q K^T, masked softmax, O = P V, all as strided GEMMs on column
 // windows, so the projection output is never permuted or split into copies.
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -13,7 +14,8 @@ namespace {
 // The distinct Vars among (q, k, v), so a packed QKV input is one graph input with one
 // gradient.
 struct Operands {
-  std::vector<Var> distinct;
+  Var distinct[3];
+  size_t count = 0;
   int slot[3];
 };
 
@@ -22,7 +24,7 @@ Operands dedupe(const Var& q, const Var& k, const Var& v) {
   const Var* all[3] = {&q, &k, &v};
   for (int i = 0; i < 3; ++i) {
     o.slot[i] = -1;
-    for (size_t j = 0; j < o.distinct.size(); ++j) {
+    for (size_t j = 0; j < o.count; ++j) {
       if (o.distinct[j].data().raw() == all[i]->data().raw() &&
           o.distinct[j].node() == all[i]->node() &&
           o.distinct[j].shape() == all[i]->shape()) {
@@ -30,8 +32,8 @@ Operands dedupe(const Var& q, const Var& k, const Var& v) {
       }
     }
     if (o.slot[i] < 0) {
-      o.slot[i] = static_cast<int>(o.distinct.size());
-      o.distinct.push_back(*all[i]);
+      o.slot[i] = static_cast<int>(o.count);
+      o.distinct[o.count++] = *all[i];
     }
   }
   return o;
@@ -101,13 +103,15 @@ Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_co
                         po + b * Lq * HD + h * D, HD, false);
       }
     });
-    std::vector<Tensor> saved;
-    for (const Var& x : ops.distinct) saved.push_back(x.data());
+    // Fixed-size arrays (at most three distinct inputs) keep the closure off the heap.
+    std::array<Tensor, 3> saved;
+    const size_t count = ops.count;
+    for (size_t i = 0; i < count; ++i) saved[i] = ops.distinct[i].data();
     const int sq = ops.slot[0], sk = ops.slot[1], sv = ops.slot[2];
-    return Var::make(out, ops.distinct, [=](const Tensor& g, GradNode& n) {
+    auto backward = [=](const Tensor& g, GradNode& n) {
       // One zeroed gradient per distinct input; tasks write disjoint (b, head, window) blocks.
-      std::vector<Tensor> grads(saved.size());
-      for (size_t i = 0; i < saved.size(); ++i) {
+      std::array<Tensor, 3> grads;
+      for (size_t i = 0; i < count; ++i) {
         if (n.needs(i)) grads[i] = Tensor::zeros(saved[i].shape(), g.dtype());
       }
       auto gptr = [&](int slot, int64_t col) -> T* {
@@ -151,10 +155,14 @@ Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_co
           }
         }
       });
-      for (size_t i = 0; i < grads.size(); ++i) {
+      for (size_t i = 0; i < count; ++i) {
         if (grads[i].defined()) n.add_grad(i, grads[i]);
       }
-    });
+    };
+    const Var* d = ops.distinct;
+    if (count == 1) return Var::make(out, {&d[0]}, std::move(backward));
+    if (count == 2) return Var::make(out, {&d[0], &d[1]}, std::move(backward));
+    return Var::make(out, {&d[0], &d[1], &d[2]}, std::move(backward));
   });
 }
 

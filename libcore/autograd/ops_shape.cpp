@@ -10,18 +10,18 @@
 namespace histpol::ag {
 namespace {
 
-std::vector<int64_t> contiguous_strides(const Shape& s) {
-  std::vector<int64_t> st(s.size(), 1);
+Shape contiguous_strides(const Shape& s) {
+  Shape st(s.size(), 1);
   for (int64_t i = static_cast<int64_t>(s.size()) - 2; i >= 0; --i) st[i] = st[i + 1] * s[i + 1];
   return st;
 }
 
 // Copies a strided view of `src` (out shape `shape`, element strides `strides`) into a new
 // contiguous tensor. Works on raw element sizes so it serves every dtype.
-Tensor gather_strided(const Tensor& src, const Shape& shape, const std::vector<int64_t>& strides,
+Tensor gather_strided(const Tensor& src, const Shape& shape, const Shape& strides,
                       int64_t base = 0) {
   Tensor out = Tensor::empty(shape, src.dtype());
-  const std::vector<int64_t> zero(shape.size(), 0);
+  const Shape zero(shape.size(), 0);
   const size_t es = dtype_size(src.dtype());
   const char* ps = static_cast<const char*>(src.raw());
   char* po = static_cast<char*>(out.raw());
@@ -93,10 +93,10 @@ Var squeeze(const Var& a, int64_t dim) {
   return reshape(a, s);
 }
 
-Var permute(const Var& a, const std::vector<int64_t>& order) {
+Var permute(const Var& a, const Shape& order) {
   const int64_t nd = a.ndim();
   if (static_cast<int64_t>(order.size()) != nd) throw Error("permute: order has wrong length");
-  std::vector<int64_t> ord(nd), inverse(nd, -1);
+  Shape ord(nd), inverse(nd, -1);  // inline arrays: no heap in the closure
   for (int64_t i = 0; i < nd; ++i) {
     ord[i] = normalize_dim(order[i], nd);
     if (inverse[ord[i]] != -1) throw Error("permute: repeated dimension");
@@ -104,13 +104,13 @@ Var permute(const Var& a, const std::vector<int64_t>& order) {
   }
   const auto st = contiguous_strides(a.shape());
   Shape out_shape(nd);
-  std::vector<int64_t> strides(nd);
+  Shape strides(nd);
   for (int64_t i = 0; i < nd; ++i) out_shape[i] = a.size(ord[i]), strides[i] = st[ord[i]];
   Tensor out = gather_strided(a.data(), out_shape, strides);
   return Var::make(out, {&a}, [inverse](const Tensor& g, GradNode& n) {
     const auto gs = contiguous_strides(g.shape());
     Shape s(inverse.size());
-    std::vector<int64_t> strides(inverse.size());
+    Shape strides(inverse.size());
     for (size_t i = 0; i < inverse.size(); ++i) {
       s[i] = g.shape()[inverse[i]];
       strides[i] = gs[inverse[i]];
@@ -120,7 +120,7 @@ Var permute(const Var& a, const std::vector<int64_t>& order) {
 }
 
 Var transpose(const Var& a, int64_t dim0, int64_t dim1) {
-  std::vector<int64_t> order(a.ndim());
+  Shape order(static_cast<size_t>(a.ndim()));
   std::iota(order.begin(), order.end(), 0);
   std::swap(order[normalize_dim(dim0, a.ndim())], order[normalize_dim(dim1, a.ndim())]);
   return permute(a, order);
@@ -205,7 +205,7 @@ Var slice(const Var& a, int64_t dim, int64_t start, int64_t end, int64_t step) {
   return Var::make(out, {&a}, [=, sa = a.shape()](const Tensor& g, GradNode& n) {
     // Scatter back with the same strided walk the forward used.
     Tensor gx = Tensor::zeros(sa, g.dtype());
-    const std::vector<int64_t> zero(out_shape.size(), 0);
+    const Shape zero(out_shape.size(), 0);
     const size_t es = dtype_size(g.dtype());
     const char* pg = static_cast<const char*>(g.raw());
     char* px = static_cast<char*>(gx.raw());

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "libcore/autograd/parallel.hpp"
+#include "libcore/autograd/small_alloc.hpp"
 
 namespace histpol::ag {
 
@@ -37,7 +38,7 @@ Tensor Tensor::empty(Shape shape, DType dtype) {
   t.numel_ = shape_numel(shape);
   t.shape_ = std::move(shape);
   t.dtype_ = dtype;
-  t.storage_ = std::make_shared<Storage>(t.nbytes());
+  t.storage_ = std::allocate_shared<Storage>(RecyclingAllocator<Storage>(), t.nbytes());
   return t;
 }
 

@@ -38,7 +38,7 @@ void GradNode::add_grad(size_t i, Tensor g) {
 }
 
 Var::Var(Tensor data, bool requires_grad) : data_(std::move(data)) {
-  if (requires_grad) node_ = std::make_shared<GradNode>();
+  if (requires_grad) node_ = std::allocate_shared<GradNode>(RecyclingAllocator<GradNode>());
 }
 
 const Tensor& Var::grad() const {
@@ -84,8 +84,13 @@ void Var::backward(const Tensor& seed, bool retain_graph) const {
   // Visited marks live in the nodes (an epoch per traversal), so the sort allocates no set.
   static std::atomic<uint64_t> epochs{0};
   const uint64_t epoch = ++epochs;
-  std::vector<GradNodePtr> order;
-  std::vector<std::pair<GradNodePtr, size_t>> stack{{node_, 0}};
+  // Reused across calls (capacity kept, contents cleared before returning), so a repeated
+  // backward allocates nothing.
+  thread_local std::vector<GradNodePtr> order;
+  thread_local std::vector<std::pair<GradNodePtr, size_t>> stack;
+  order.clear();
+  stack.clear();
+  stack.emplace_back(node_, 0);
   node_->visit_epoch = epoch;
   while (!stack.empty()) {
     auto& top = stack.back();
@@ -116,6 +121,7 @@ void Var::backward(const Tensor& seed, bool retain_graph) const {
       node->released = true;
     }
   }
+  order.clear();  // drop this graph's nodes now, not at the next backward
 }
 
 Var Var::make(Tensor out, std::initializer_list<const Var*> inputs, BackwardFn fn) {
@@ -124,7 +130,7 @@ Var Var::make(Tensor out, std::initializer_list<const Var*> inputs, BackwardFn f
   bool any = false;
   for (const Var* v : inputs) any = any || v->requires_grad();
   if (!any) return result;
-  auto node = std::make_shared<GradNode>();
+  auto node = std::allocate_shared<GradNode>(RecyclingAllocator<GradNode>());
   node->inputs.reserve(inputs.size());
   for (const Var* v : inputs) node->inputs.push_back(v->node_);
   node->backward = std::move(fn);
@@ -138,7 +144,7 @@ Var Var::make(Tensor out, const std::vector<Var>& inputs, BackwardFn fn) {
   bool any = false;
   for (const Var& v : inputs) any = any || v.requires_grad();
   if (!any) return result;
-  auto node = std::make_shared<GradNode>();
+  auto node = std::allocate_shared<GradNode>(RecyclingAllocator<GradNode>());
   node->inputs.reserve(inputs.size());
   for (const Var& v : inputs) node->inputs.push_back(v.node_);
   node->backward = std::move(fn);

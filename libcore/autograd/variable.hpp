@@ -4,22 +4,75 @@
 // data stays alive only if a closure captured it because a gradient formula needs it.
 #pragma once
 
-#include <functional>
+#include <cstddef>
+#include <type_traits>
 #include <memory>
 #include <vector>
 
+#include "libcore/autograd/small_alloc.hpp"
 #include "libcore/autograd/tensor.hpp"
 
 namespace histpol::ag {
 
 struct GradNode;
 using GradNodePtr = std::shared_ptr<GradNode>;
-// Receives the gradient of the op's output and the node (to reach its inputs via add_grad).
-using BackwardFn = std::function<void(const Tensor& grad_out, GradNode& self)>;
+
+// An op's backward closure: receives the gradient of the op's output and the node (to reach
+// its inputs via add_grad). Like a move-only std::function, but the closure lives in recycled
+// memory (small_alloc), so building a graph of the same shape again allocates nothing.
+class BackwardFn {
+ public:
+  BackwardFn() = default;
+  BackwardFn(std::nullptr_t) {}  // NOLINT: implicit, like std::function
+  template <class F>
+    requires(!std::is_same_v<std::decay_t<F>, BackwardFn> &&
+             !std::is_same_v<std::decay_t<F>, std::nullptr_t>)
+  BackwardFn(F&& f) {  // NOLINT: implicit, like std::function
+    using D = std::decay_t<F>;
+    static_assert(alignof(D) <= 16, "closure over-aligned for small_alloc");
+    object_ = new (small_alloc(sizeof(D))) D(std::forward<F>(f));
+    call_ = [](void* o, const Tensor& g, GradNode& n) { (*static_cast<D*>(o))(g, n); };
+    destroy_ = [](void* o) {
+      static_cast<D*>(o)->~D();
+      small_free(o, sizeof(D));
+    };
+  }
+  BackwardFn(BackwardFn&& o) noexcept : object_(o.object_), call_(o.call_), destroy_(o.destroy_) {
+    o.object_ = nullptr;
+  }
+  BackwardFn& operator=(BackwardFn&& o) noexcept {
+    if (this != &o) {
+      reset();
+      object_ = o.object_, call_ = o.call_, destroy_ = o.destroy_;
+      o.object_ = nullptr;
+    }
+    return *this;
+  }
+  BackwardFn& operator=(std::nullptr_t) {
+    reset();
+    return *this;
+  }
+  BackwardFn(const BackwardFn&) = delete;
+  BackwardFn& operator=(const BackwardFn&) = delete;
+  ~BackwardFn() { reset(); }
+
+  explicit operator bool() const { return object_ != nullptr; }
+  void operator()(const Tensor& grad_out, GradNode& self) const { call_(object_, grad_out, self); }
+
+ private:
+  void reset() {
+    if (object_) destroy_(object_);
+    object_ = nullptr;
+  }
+  void* object_ = nullptr;
+  void (*call_)(void*, const Tensor&, GradNode&) = nullptr;
+  void (*destroy_)(void*) = nullptr;
+};
 
 struct GradNode {
   Tensor grad;                       // accumulated d(loss)/d(output); undefined until reached
-  std::vector<GradNodePtr> inputs;   // null where an input needs no gradient
+  // Null where an input needs no gradient.
+  std::vector<GradNodePtr, RecyclingAllocator<GradNodePtr>> inputs;
   BackwardFn backward;               // empty for leaves
   bool grad_is_buffer = false;       // grad is a caller-owned buffer: always accumulate in place
   bool released = false;             // backward already ran and freed this node's closure

@@ -85,6 +85,8 @@ void run(const std::string& shape, const Args& args) {
   for (int i = 0; i < args.warmup; ++i) step();
   ag::reset_gemm_flops();
   std::vector<double> ms, cpu_ms;
+  ms.reserve(args.steps);  // so the timing loop itself allocates nothing
+  cpu_ms.reserve(args.steps);
   const auto pool_before = ag::pool_stats();
   const int64_t heap_before = g_heap_allocations.load();
   for (int i = 0; i < args.steps; ++i) {
@@ -95,7 +97,7 @@ void run(const std::string& shape, const Args& args) {
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                      .count());
   }
-  const int64_t heap = (g_heap_allocations.load() - heap_before) / args.steps;
+  const double heap = static_cast<double>(g_heap_allocations.load() - heap_before) / args.steps;
   const auto pool_after = ag::pool_stats();
   const double gflop = static_cast<double>(ag::gemm_flops()) / args.steps / 1e9;
   std::sort(ms.begin(), ms.end());
@@ -104,12 +106,12 @@ void run(const std::string& shape, const Args& args) {
   const double peak = args.threads * args.fma_flops_per_cycle * args.clock_ghz;
   std::printf(
       "%-6s %9.2f ms/step  %7.2f GFLOP/step  %7.1f GFLOP/s  %5.1f%% of %.0f GFLOP/s peak  "
-      "cpu %.2f ms/step  params %lld  buffer mallocs/step %.2f  heap allocs/step %lld  [%s]\n",
+      "cpu %.2f ms/step  params %lld  buffer mallocs/step %.2f  heap allocs/step %.2f  [%s]\n",
       shape.c_str(), median, gflop, gflop / (median / 1e3), 100.0 * gflop / (median / 1e3) / peak,
       peak, cpu_ms[cpu_ms.size() / 2], static_cast<long long>(flat.size()),
       static_cast<double>(pool_after.system_allocations - pool_before.system_allocations) /
           args.steps,
-      static_cast<long long>(heap), m->description.c_str());
+      heap, m->description.c_str());
   std::fflush(stdout);
 }
 
