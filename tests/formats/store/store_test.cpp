@@ -26,6 +26,15 @@ CameraInfo camera() {
   return c;
 }
 
+Manifest make_store(const fs::path& dir) {
+  Manifest m;
+  m.robot = "sim";
+  m.source_format = "sim";
+  m.cameras = {camera()};
+  ensure_store(dir, m);
+  return m;
+}
+
 void write_episode(const fs::path& root, const std::string& name, int64_t frames, bool images) {
   EpisodeWriter w(root, name, {"750612070851"});
   std::vector<int64_t> ts;
@@ -54,11 +63,7 @@ void write_episode(const fs::path& root, const std::string& name, int64_t frames
 
 TEST(Store, TenThousandFrameEpisodeOpensWithoutReadingFrames) {
   const auto dir = test::scratch_dir("store_big");
-  Manifest m;
-  m.robot = "sim";
-  m.source_format = "sim";
-  m.cameras = {camera()};
-  ensure_store(dir, m);
+  const Manifest m = make_store(dir);
   write_episode(dir, "long", 10000, /*images=*/false);
   const auto start = std::chrono::steady_clock::now();
   const Store s = Store::open(dir);
@@ -74,11 +79,7 @@ TEST(Store, TenThousandFrameEpisodeOpensWithoutReadingFrames) {
 
 TEST(Store, RoundTripsMetadataAndFrames) {
   const auto dir = test::scratch_dir("store_rt");
-  Manifest m;
-  m.robot = "sim";
-  m.source_format = "sim";
-  m.cameras = {camera()};
-  ensure_store(dir, m);
+  const Manifest m = make_store(dir);
   write_episode(dir, "a", 5, true);
   const Store s = Store::open(dir);
   EXPECT_EQ(s.manifest().robot, "sim");
@@ -96,11 +97,7 @@ TEST(Store, RoundTripsMetadataAndFrames) {
 
 TEST(Store, ValidateListsEveryViolation) {
   const auto dir = test::scratch_dir("store_bad");
-  Manifest m;
-  m.robot = "sim";
-  m.source_format = "sim";
-  m.cameras = {camera()};
-  ensure_store(dir, m);
+  const Manifest m = make_store(dir);
   write_episode(dir, "a", 5, true);
   fs::remove(dir / "episodes/a/cam_750612070851/color/000002.png");
   fs::create_directories(dir / "episodes/orphan");
