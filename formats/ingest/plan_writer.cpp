@@ -96,7 +96,7 @@ void stream_video(const fs::path& video, int64_t expected_frames, const std::vec
   }
 }
 
-void write_video_frames(const EpisodePlan& plan, const IngestOptions& options, store::EpisodeWriter& writer,
+void write_video_frames(const EpisodePlan& plan, store::EpisodeWriter& writer,
                         ProgressBar* progress) {
   for (const CameraPlan& cam : plan.cameras) {
     // Colour and depth decode concurrently: each stream is sequential by nature.
@@ -136,7 +136,6 @@ void write_video_frames(const EpisodePlan& plan, const IngestOptions& options, s
     depth_thread.join();
     if (depth_failure) std::rethrow_exception(depth_failure);
   }
-  (void)options;
 }
 
 }  // namespace
@@ -146,7 +145,7 @@ int64_t write_plan(const EpisodePlan& plan, const IngestOptions& options, Progre
   for (const auto& c : plan.cameras) serials.push_back(c.info.serial);
   store::EpisodeWriter writer(options.out, plan.name, serials);
   const bool video = !plan.cameras.empty() && !plan.cameras[0].color_video.empty();
-  if (video) write_video_frames(plan, options, writer, progress);
+  if (video) write_video_frames(plan, writer, progress);
   else write_png_frames(plan, options, writer, progress);
   std::map<std::string, std::vector<int64_t>> camera_ts;
   for (const auto& c : plan.cameras) camera_ts[c.info.serial] = c.timestamp_ms;

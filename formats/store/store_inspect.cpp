@@ -37,7 +37,7 @@ EpisodeStats episode_stats(const Episode& ep) {
 
 namespace {
 
-cv::Mat colorize_depth(const cv::Mat& depth_u16, double depth_scale) {
+cv::Mat colorize_depth(const cv::Mat& depth_u16) {
   cv::Mat valid = depth_u16 > 0;
   double lo = 0, hi = 0;
   cv::minMaxLoc(depth_u16, &lo, &hi, nullptr, nullptr, valid);
@@ -48,7 +48,6 @@ cv::Mat colorize_depth(const cv::Mat& depth_u16, double depth_scale) {
   cv::Mat color;
   cv::applyColorMap(scaled, color, cv::COLORMAP_TURBO);
   color.setTo(cv::Scalar(0, 0, 0), ~valid);
-  (void)depth_scale;
   return color;
 }
 
@@ -120,7 +119,7 @@ void write_contact_sheet(const Episode& ep, const std::filesystem::path& out, co
     const int64_t i = picks[static_cast<size_t>(c)];
     cv::Mat color, depth;
     cv::resize(ep.color(cam.serial, i), color, {tw, th}, 0, 0, cv::INTER_AREA);
-    cv::resize(colorize_depth(ep.depth(cam.serial, i), cam.depth_scale), depth, {tw, th}, 0, 0, cv::INTER_NEAREST);
+    cv::resize(colorize_depth(ep.depth(cam.serial, i)), depth, {tw, th}, 0, 0, cv::INTER_NEAREST);
     char label[64];
     std::snprintf(label, sizeof label, "#%lld  %.2f s", static_cast<long long>(i), (ep.timestamp_ms(i) - ep.timestamp_ms(0)) / 1000.0);
     put_label(color, label, {5, 16});

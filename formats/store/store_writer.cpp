@@ -32,12 +32,13 @@ void ensure_store(const fs::path& root, const Manifest& manifest) {
     if (merged.source_format != manifest.source_format && !manifest.source_format.empty())
       throw Error("store holds '" + merged.source_format + "' episodes; refusing to mix in '" + manifest.source_format + "'",
                   ErrorContext{path.string(), {}, "source_format", "ingest into a new --out directory"});
+    bool added = false;
     for (const CameraInfo& c : manifest.cameras) {
       bool known = false;
       for (const CameraInfo& m : merged.cameras) known = known || same_camera(m, c);
-      if (!known) merged.cameras.push_back(c);
+      if (!known) merged.cameras.push_back(c), added = true;
     }
-    if (merged.cameras.size() == Store::open(root).manifest().cameras.size()) return;
+    if (!added) return;  // nothing new: leave the manifest untouched
   }
   write_file_atomic(path, to_json(merged).dump(2) + "\n");
 }

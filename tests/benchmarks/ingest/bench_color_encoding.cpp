@@ -28,7 +28,7 @@ struct Row {
 };
 
 // level < 0: no parameters, which makes OpenCV 4.6 use its speed path (SUB filter, Z_BEST_SPEED).
-Row png_row(const char* name, const std::vector<cv::Mat>& frames, int level, bool depth) {
+Row png_row(const char* name, const std::vector<cv::Mat>& frames, int level) {
   std::vector<double> enc, dec;
   double bytes = 0;
   for (const cv::Mat& f : frames) {
@@ -43,7 +43,6 @@ Row png_row(const char* name, const std::vector<cv::Mat>& frames, int level, boo
     dec.push_back(ms_since(t));
     if (cv::norm(back, f, cv::NORM_INF) != 0) std::fprintf(stderr, "PNG round trip is not lossless!\n");
   }
-  (void)depth;
   return {name, bytes / frames.size() / 1024, median(enc), median(dec), median(dec), true, INFINITY};
 }
 
@@ -85,12 +84,12 @@ int main(int argc, char** argv) {
   for (int i = 0; i < n; ++i) source.frame(i, colors[i], depths[i]);
   const auto tmp = std::filesystem::temp_directory_path() / "histpol_bench_color.mp4";
   std::vector<Row> rows = {
-      png_row("colour PNG, no parameters: OpenCV speed path (store default)", colors, -1, false),
-      png_row("colour PNG, zlib level 1", colors, 1, false),
-      png_row("colour PNG, zlib level 9", colors, 9, false),
+      png_row("colour PNG, no parameters: OpenCV speed path (store default)", colors, -1),
+      png_row("colour PNG, zlib level 1", colors, 1),
+      png_row("colour PNG, zlib level 9", colors, 9),
       video_row("colour H.264 MP4 (libx264 via OpenCV, lossy)", colors, tmp, cv::VideoWriter::fourcc('a', 'v', 'c', '1')),
       video_row("colour MPEG-4 Part 2 MP4 (mp4v, lossy)", colors, tmp, cv::VideoWriter::fourcc('m', 'p', '4', 'v')),
-      png_row("depth PNG 16-bit, OpenCV speed path (store default)", depths, -1, true),
+      png_row("depth PNG 16-bit, OpenCV speed path (store default)", depths, -1),
   };
   std::filesystem::remove(tmp);
   std::printf("%d frames, 640x480, median per frame\n\n", n);
