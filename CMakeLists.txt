@@ -15,6 +15,13 @@ option(HISTPOL_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HISTPOL_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(HISTPOL_NATIVE "Tune for the build machine (-march=native)" ON)
 
+# ccache, when installed, lets several build directories of one checkout share compiled objects.
+find_program(HISTPOL_CCACHE ccache)
+if(HISTPOL_CCACHE)
+  set(CMAKE_C_COMPILER_LAUNCHER "${HISTPOL_CCACHE}")
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${HISTPOL_CCACHE}")
+endif()
+
 if(HISTPOL_NATIVE)
   add_compile_options($<$<CONFIG:Release>:-march=native>)
 endif()
