@@ -32,6 +32,8 @@ class AdamW {
   void set_lr(double lr) { options_.lr = lr; }
   double lr() const { return options_.lr; }
   int64_t steps() const { return steps_; }
+  // For resuming from a checkpoint: the bias correction depends on the step count.
+  void set_steps(int64_t steps) { steps_ = steps; }
   Tensor& exp_avg() { return m_; }
   Tensor& exp_avg_sq() { return v_; }
 
@@ -87,6 +89,8 @@ class EMA {
   EMA(nn::FlatParameters& params, EMAOptions options = {});
   void update();
   double current_decay() const;
+  int64_t updates() const { return updates_; }
+  void set_updates(int64_t updates) { updates_ = updates; }  // for resuming from a checkpoint
   Tensor& shadow() { return shadow_; }
   // Writes the averaged weights into the model's parameters (e.g. before evaluation/export).
   void copy_to(nn::FlatParameters& params) const;

@@ -1,0 +1,45 @@
+// The contract between a trained policy (an exported bundle, or a scripted stand-in in tests)
+// and the deploy runtime. The runtime turns live observations into exactly the inputs the
+// dataset gave the policy in training (dataset::Sample: resized image or cropped cloud,
+// normalised proprioception, normalised track history of frames [0, t)), asks for an action
+// chunk, and de-normalises, ensembles and safety-filters what comes back.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/normalization.hpp"
+#include "libcore/perception/point_tracker.hpp"
+
+namespace histpol::runtime {
+
+// What a policy needs fed, as recorded in its bundle.
+struct PolicySpec {
+  std::string policy = "hist-act";         // hist-act | hist-dp | hist-rise | act | dp | rise
+  std::string obs = "image";               // image | cloud
+  int image_width = 128, image_height = 96;
+  double voxel_m = 0.005;
+  int cloud_stride_px = 2;
+  int horizon = 20;                        // actions per chunk
+  double control_hz = 10.0;
+  bool uses_tracks = true;                 // false for the Markovian baselines
+  std::vector<std::string> objects;        // tracked objects, in training order
+  int points_per_object = 5;
+  std::string camera_serial;               // the camera the tracks and observations come from
+  perception::TrackerOptions tracker;      // the tracker the training tracks were made with
+  dataset::Normalization normalization;
+};
+
+class ChunkPolicy {
+ public:
+  virtual ~ChunkPolicy() = default;
+  virtual const PolicySpec& spec() const = 0;
+  // Called at the start of every trial (diffusion policies reseed their noise here).
+  virtual void reset(uint64_t seed) {}
+  // `input` has the fields of a training sample (actions empty); returns horizon x 10
+  // normalised actions (xyz + rot6d + gripper), as the dataset's action chunks.
+  virtual std::vector<float> predict(const dataset::Sample& input) = 0;
+};
+
+}  // namespace histpol::runtime
