@@ -4,6 +4,7 @@ add_library(histpol_autograd
   small_alloc.cpp
   tensor.cpp
   parallel.cpp
+  gemm_kernel.cpp
   variable.cpp
   ops_elementwise.cpp
   ops_reduce.cpp

@@ -2,6 +2,7 @@
 // row-major blocks.
 #include "libcore/autograd/parallel.hpp"
 
+#include "libcore/autograd/gemm_kernel.hpp"
 #include "libcore/autograd/tensor.hpp"
 
 // Eigen's own GEMM threading is never used: gemm() below splits work itself.
@@ -160,10 +161,17 @@ using ConstStrided = Eigen::Map<const MatR<T>, 0, Eigen::OuterStride<>>;
 template <class T>
 using Strided = Eigen::Map<MatR<T>, 0, Eigen::OuterStride<>>;
 
-// One single-threaded GEMM on (possibly strided) row-major blocks.
+// One single-threaded GEMM on (possibly strided) row-major blocks: histpol's own kernel for
+// float32 where the build has it (gemm_kernel.hpp), Eigen otherwise and for float64.
 template <class T>
 void gemm_block(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a,
                 int64_t lda, const T* b, int64_t ldb, T* c, int64_t ldc, bool accumulate) {
+  if constexpr (std::is_same_v<T, float>) {
+    if (detail::have_fast_sgemm()) {
+      detail::sgemm(trans_a, trans_b, m, n, k, a, lda, b, ldb, c, ldc, accumulate);
+      return;
+    }
+  }
   Strided<T> C(c, m, n, Eigen::OuterStride<>(ldc));
   if (k == 0) {
     if (!accumulate) C.setZero();
@@ -204,15 +212,18 @@ void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* 
   g_gemm_flops.fetch_add(2 * m * n * k, std::memory_order_relaxed);
   const int64_t lda = trans_a ? m : k, ldb = trans_b ? k : n;
   const double flops = 2.0 * static_cast<double>(m) * n * k;
-  if (g_threads <= 1 || t_in_pool_job || flops < kParallelGemmFlops) {
+  if (flops < kParallelGemmFlops) {
     gemm_block(trans_a, trans_b, m, n, k, a, lda, b, ldb, c, n, accumulate);
     return;
   }
   // A long reduction into a small C (weight gradients: k = batch rows): split k into fixed
   // chunks with private partial products, summed in chunk order. Splitting C instead would
-  // re-pack the long operand once per block.
+  // re-pack the long operand once per block. The split depends on the shape alone, not on the
+  // thread count or on nesting (run_chunks then runs the chunks inline), so the summation order
+  // and hence the result are the same for any thread count.
   if (k >= 4 * std::max(m, n) && m * n <= (1 << 20)) {
-    const int64_t kchunk = std::max<int64_t>(256, ((k + 7) / 8 + 63) / 64 * 64);
+    const int64_t kb = detail::kSgemmKBlock;
+    const int64_t kchunk = std::max<int64_t>(kb, ((k + 7) / 8 + kb - 1) / kb * kb);
     const int64_t kchunks = (k + kchunk - 1) / kchunk;
     Tensor partial = Tensor::empty({kchunks, m, n}, dtype_of<T>());
     T* pp = partial.data<T>();
@@ -229,6 +240,12 @@ void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* 
         c[i] = s;
       }
     });
+    return;
+  }
+  // Splitting C does not change how any element is summed (for the float kernel), so one
+  // thread, or a GEMM nested in a parallel loop, computes C whole.
+  if (g_threads <= 1 || t_in_pool_job) {
+    gemm_block(trans_a, trans_b, m, n, k, a, lda, b, ldb, c, n, accumulate);
     return;
   }
   // Independent blocks of C instead of Eigen's lock-step parallel GEMM: one join per GEMM, and

@@ -140,3 +140,66 @@ TEST(Gemm, EveryParallelPathMatchesANaiveProduct) {
 
 }  // namespace
 }  // namespace histpol::ag
+
+namespace histpol::ag {
+namespace {
+
+// The float32 kernel (gemm_kernel.hpp) on edge tiles (m, n not multiples of 12 and 32), k
+// spanning several k blocks, every transpose, accumulation, and strided blocks.
+TEST(Gemm, Float32MatchesANaiveProductOnEdgesAndStrides) {
+  struct Case { int64_t m, n, k; };
+  for (const Case c : {Case{1, 1, 1}, Case{13, 33, 7}, Case{12, 32, 256}, Case{25, 70, 513},
+                       Case{300, 200, 100}, Case{32, 48, 8000}, Case{150, 3100, 20}}) {
+    const int64_t pad = 3;  // extra row stride of every operand in the strided calls
+    for (int ta = 0; ta < 2; ++ta) {
+      for (int tb = 0; tb < 2; ++tb) {
+        const int64_t ar = ta ? c.k : c.m, ac = ta ? c.m : c.k;
+        const int64_t br = tb ? c.n : c.k, bc = tb ? c.k : c.n;
+        const int64_t lda = ac + pad, ldb = bc + pad, ldc = c.n + pad;
+        const Tensor a = testing::random_tensor({ar * lda}, 11, -1, 1, DType::kF32);
+        const Tensor b = testing::random_tensor({br * ldb}, 12, -1, 1, DType::kF32);
+        const float* pa = a.data<float>();
+        const float* pb = b.data<float>();
+        std::vector<double> want(static_cast<size_t>(c.m * c.n));
+        for (int64_t i = 0; i < c.m; ++i)
+          for (int64_t j = 0; j < c.n; ++j) {
+            double s = 0;
+            for (int64_t p = 0; p < c.k; ++p) {
+              s += static_cast<double>(ta ? pa[p * lda + i] : pa[i * lda + p]) *
+                   (tb ? pb[j * ldb + p] : pb[p * ldb + j]);
+            }
+            want[i * c.n + j] = s;
+          }
+        const double tol = 2e-6 * static_cast<double>(c.k) + 1e-6;
+        for (bool accumulate : {false, true}) {
+          std::vector<float> strided(static_cast<size_t>(c.m * ldc), 0.5f);
+          gemm_strided<float>(ta, tb, c.m, c.n, c.k, pa, lda, pb, ldb, strided.data(), ldc,
+                              accumulate);
+          for (int64_t i = 0; i < c.m; ++i)
+            for (int64_t j = 0; j < c.n; ++j) {
+              ASSERT_NEAR(strided[i * ldc + j], want[i * c.n + j] + (accumulate ? 0.5 : 0.0), tol)
+                  << c.m << "x" << c.n << "x" << c.k << " ta" << ta << " tb" << tb;
+            }
+          for (int64_t i = 0; i < c.m; ++i)  // the padding between rows is untouched
+            for (int64_t j = c.n; j < ldc; ++j) ASSERT_EQ(strided[i * ldc + j], 0.5f);
+        }
+        // The contiguous, possibly parallel entry point, on packed copies of the operands.
+        std::vector<float> ad(static_cast<size_t>(ar * ac)), bd(static_cast<size_t>(br * bc));
+        for (int64_t r = 0; r < ar; ++r) std::copy_n(pa + r * lda, ac, ad.data() + r * ac);
+        for (int64_t r = 0; r < br; ++r) std::copy_n(pb + r * ldb, bc, bd.data() + r * bc);
+        std::vector<float> got(static_cast<size_t>(c.m * c.n), 0.25f), one = got;
+        gemm<float>(ta, tb, c.m, c.n, c.k, ad.data(), bd.data(), got.data(), true);
+        set_num_threads(1);
+        gemm<float>(ta, tb, c.m, c.n, c.k, ad.data(), bd.data(), one.data(), true);
+        set_num_threads(2);
+        for (size_t i = 0; i < got.size(); ++i) {
+          ASSERT_NEAR(got[i], want[i] + 0.25, tol);
+          ASSERT_EQ(got[i], one[i]) << "1 and 2 threads differ at " << i;
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace histpol::ag
