@@ -115,19 +115,25 @@ uint64_t next_seed();
 // (scale = 1/sqrt(D) when scale <= 0). key_padding_mask [B, Lk] (kU8, nonzero = ignore that key)
 // may be undefined; causal hides keys j > i. A row with every key hidden outputs zeros.
 // Saves only the probabilities for backward.
+// dropout_p > 0 zeroes attention probabilities with that probability and scales the rest by
+// 1/(1-p) (torch's attention dropout); probability [b, h, i, j] is dropped by a hash of
+// (dropout_seed, its index in [B, H, Lq, Lk]), so the mask is identical for any thread count.
+// The dropped probabilities are saved too.
 Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
                                  const Tensor& key_padding_mask = Tensor(), bool causal = false,
-                                 double scale = 0.0);
+                                 double scale = 0.0, double dropout_p = 0.0,
+                                 uint64_t dropout_seed = 0);
 
 // Multi-head attention on head-interleaved projections, with no head split or merge copies:
 // head h of the queries is columns [q_col + h*D, q_col + (h+1)*D) of q [B, Lq, *], likewise
 // for k and v [B, Lk, *], which may be one packed Var (e.g. the fused QKV projection, with
 // q_col 0, k_col d, v_col 2d). Returns [B, Lq, H*D] with heads merged, ready for the output
-// projection. Masks, scale and the all-hidden rule are those of scaled_dot_product_attention.
+// projection. Masks, scale, dropout (the same mask for the same seed and [B, H, Lq, Lk]) and
+// the all-hidden rule are those of scaled_dot_product_attention.
 Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_col, const Var& v,
                          int64_t v_col, int64_t heads, int64_t head_dim,
                          const Tensor& key_padding_mask = Tensor(), bool causal = false,
-                         double scale = 0.0);
+                         double scale = 0.0, double dropout_p = 0.0, uint64_t dropout_seed = 0);
 
 // Attention pooling with one query per head, in the collapsed form the track encoder allows
 // (the key projection folded into u = W_k^T q per head; values averaged before projection):

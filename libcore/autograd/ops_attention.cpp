@@ -4,13 +4,15 @@
 #include <cmath>
 #include <limits>
 
+#include "libcore/autograd/dropout_mask.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
 
 namespace histpol::ag {
 
 Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
-                                 const Tensor& key_padding_mask, bool causal, double scale) {
+                                 const Tensor& key_padding_mask, bool causal, double scale,
+                                 double dropout_p, uint64_t dropout_seed) {
   if (q.ndim() != 4 || k.ndim() != 4 || v.ndim() != 4) {
     throw Error("attention: q, k, v must be [B, H, L, D]");
   }
@@ -25,9 +27,14 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
     throw Error("attention: key_padding_mask must be uint8 [B, Lk] = [" + std::to_string(B) +
                 ", " + std::to_string(Lk) + "]");
   }
+  if (!(dropout_p >= 0 && dropout_p < 1)) throw Error("attention: dropout_p must be in [0, 1)");
   const double sc = scale > 0 ? scale : 1.0 / std::sqrt(static_cast<double>(D));
+  const bool drop = dropout_p > 0;
+  const uint64_t threshold = detail::drop_threshold(dropout_p);
   return dispatch_float(q.dtype(), [&]<class T>() {
     Tensor probs = Tensor::empty({B, H, Lq, Lk}, q.dtype());
+    Tensor dropped = drop ? Tensor::empty({B, H, Lq, Lk}, q.dtype()) : probs;  // mask * p / (1 - rate)
+    const T keep_scale = static_cast<T>(1.0 / (1.0 - dropout_p));
     Tensor out = Tensor::empty({B, H, Lq, D}, q.dtype());
     const T* pq = q.data().data<T>();
     const T* pk = k.data().data<T>();
@@ -57,7 +64,15 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
           const T inv = T(1) / s;
           for (int64_t j = 0; j < Lk; ++j) row[j] *= inv;
         }
-        gemm<T>(false, false, Lq, D, Lk, S, pv + bh * Lk * D, po + bh * Lq * D, false);
+        T* Pd = S;
+        if (drop) {
+          Pd = dropped.data<T>() + bh * Lq * Lk;
+          for (int64_t i = 0; i < Lq; ++i) {
+            detail::drop_row(S + i * Lk, Pd + i * Lk, Lk, dropout_seed,
+                             static_cast<uint64_t>((bh * Lq + i) * Lk), threshold, keep_scale);
+          }
+        }
+        gemm<T>(false, false, Lq, D, Lk, Pd, pv + bh * Lk * D, po + bh * Lq * D, false);
       }
     });
     return Var::make(
@@ -68,6 +83,7 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
           const T* pk = kd.data<T>();
           const T* pv = vd.data<T>();
           const T* pp = probs.data<T>();
+          const T* pdrop = dropped.data<T>();
           Tensor dq = n.needs(0) ? Tensor::empty(qd.shape(), g.dtype()) : Tensor();
           Tensor dk = n.needs(1) ? Tensor::empty(kd.shape(), g.dtype()) : Tensor();
           Tensor dv = n.needs(2) ? Tensor::empty(vd.shape(), g.dtype()) : Tensor();
@@ -75,14 +91,20 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
           parallel_for(B * H, 1, [&](int64_t b0, int64_t b1) {
             for (int64_t bh = b0; bh < b1; ++bh) {
               const T* P = pp + bh * Lq * Lk;
+              const T* Pd = pdrop + bh * Lq * Lk;  // == P without dropout
               const T* G = pg + bh * Lq * D;
-              if (dv.defined()) {  // dV = P^T dO
-                gemm<T>(true, false, Lk, D, Lq, P, G, dv.data<T>() + bh * Lk * D, false);
+              if (dv.defined()) {  // dV = P'^T dO
+                gemm<T>(true, false, Lk, D, Lq, Pd, G, dv.data<T>() + bh * Lk * D, false);
               }
               // dS = P * (dP - rowsum(dP * P)) with dP = dO V^T, scaled for the score scale.
               T* dS = ds_all.data<T>() + bh * Lq * Lk;
               gemm<T>(false, true, Lq, Lk, D, G, pv + bh * Lk * D, dS, false);
               for (int64_t i = 0; i < Lq; ++i) {
+                if (drop) {
+                  detail::dropped_softmax_backward_row(P + i * Lk, Pd + i * Lk, dS + i * Lk, Lk,
+                                                       static_cast<T>(sc));
+                  continue;
+                }
                 T* row = dS + i * Lk;
                 const T* prow = P + i * Lk;
                 T dot = 0;

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "libcore/autograd/dropout_mask.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
 
@@ -51,7 +52,8 @@ void check_window(const Var& x, int64_t col, int64_t width, int64_t B, const cha
 
 Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_col, const Var& v,
                          int64_t v_col, int64_t heads, int64_t head_dim,
-                         const Tensor& key_padding_mask, bool causal, double scale) {
+                         const Tensor& key_padding_mask, bool causal, double scale,
+                         double dropout_p, uint64_t dropout_seed) {
   const int64_t H = heads, D = head_dim, HD = H * D;
   if (q.ndim() != 3) throw Error("multi_head_attention: q must be [B, Lq, *]");
   const int64_t B = q.size(0), Lq = q.size(1), Lk = k.ndim() == 3 ? k.size(1) : -1;
@@ -64,11 +66,17 @@ Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_co
   if (has_mask && (key_padding_mask.dtype() != DType::kU8 || key_padding_mask.shape() != Shape{B, Lk})) {
     throw Error("multi_head_attention: key_padding_mask must be uint8 [B, Lk]");
   }
+  if (!(dropout_p >= 0 && dropout_p < 1)) throw Error("multi_head_attention: dropout_p must be in [0, 1)");
   const double sc = scale > 0 ? scale : 1.0 / std::sqrt(static_cast<double>(D));
+  const bool drop = dropout_p > 0;
+  const uint64_t threshold = detail::drop_threshold(dropout_p);
   const Operands ops = dedupe(q, k, v);
   const int64_t wq = q.size(2), wk = k.size(2), wv = v.size(2);  // row strides
   return dispatch_float(q.dtype(), [&]<class T>() {
     Tensor probs = Tensor::empty({B, H, Lq, Lk}, q.dtype());
+    // With dropout, the probabilities the value product uses (mask * p / (1 - rate)).
+    Tensor dropped = drop ? Tensor::empty({B, H, Lq, Lk}, q.dtype()) : probs;
+    const T keep_scale = static_cast<T>(1.0 / (1.0 - dropout_p));
     Tensor out = Tensor::empty({B, Lq, HD}, q.dtype());
     const T* pq = q.data().data<T>() + q_col;
     const T* pk = k.data().data<T>() + k_col;
@@ -99,7 +107,15 @@ Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_co
           const T inv = T(1) / s;
           for (int64_t j = 0; j < Lk; ++j) row[j] *= inv;
         }
-        gemm_strided<T>(false, false, Lq, D, Lk, S, Lk, pv + b * Lk * wv + h * D, wv,
+        T* Pd = S;
+        if (drop) {
+          Pd = dropped.data<T>() + bh * Lq * Lk;
+          for (int64_t i = 0; i < Lq; ++i) {
+            detail::drop_row(S + i * Lk, Pd + i * Lk, Lk, dropout_seed,
+                             static_cast<uint64_t>((bh * Lq + i) * Lk), threshold, keep_scale);
+          }
+        }
+        gemm_strided<T>(false, false, Lq, D, Lk, Pd, Lk, pv + b * Lk * wv + h * D, wv,
                         po + b * Lq * HD + h * D, HD, false);
       }
     });
@@ -125,20 +141,27 @@ Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_co
       const T* pv = saved[sv].data<T>() + v_col;
       const T* pg = g.data<T>();
       const T* pp = probs.data<T>();
+      const T* pdrop = dropped.data<T>();
       Tensor ds_all = Tensor::empty({B * H, Lq, Lk}, g.dtype());
       parallel_for(B * H, 1, [&](int64_t b0, int64_t b1) {
         for (int64_t bh = b0; bh < b1; ++bh) {
           const int64_t b = bh / H, h = bh % H;
           const T* P = pp + bh * Lq * Lk;
+          const T* Pd = pdrop + bh * Lq * Lk;  // == P without dropout
           const T* G = pg + b * Lq * HD + h * D;  // dO block, row stride HD
-          if (dv) {  // dV += P^T dO
-            gemm_strided<T>(true, false, Lk, D, Lq, P, Lk, G, HD, dv + b * Lk * wv + h * D, wv,
+          if (dv) {  // dV += P'^T dO
+            gemm_strided<T>(true, false, Lk, D, Lq, Pd, Lk, G, HD, dv + b * Lk * wv + h * D, wv,
                             true);
           }
           T* dS = ds_all.data<T>() + bh * Lq * Lk;
           gemm_strided<T>(false, true, Lq, Lk, D, G, HD, pv + b * Lk * wv + h * D, wv, dS, Lk,
                           false);  // dP = dO V^T
           for (int64_t i = 0; i < Lq; ++i) {
+            if (drop) {
+              detail::dropped_softmax_backward_row(P + i * Lk, Pd + i * Lk, dS + i * Lk, Lk,
+                                                   static_cast<T>(sc));
+              continue;
+            }
             T* row = dS + i * Lk;
             const T* prow = P + i * Lk;
             T dot = 0;

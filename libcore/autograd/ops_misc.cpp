@@ -1,6 +1,7 @@
 // Embedding lookup and seeded dropout.
 #include <atomic>
 
+#include "libcore/autograd/dropout_mask.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
 
@@ -9,19 +10,12 @@ namespace {
 
 std::atomic<uint64_t> g_seed_state{0x9E3779B97F4A7C15ull};
 
-// SplitMix64 finaliser: a counter-based hash, so element i's mask bit depends only on
-// (seed, i) and never on how the loop is split across threads.
-uint64_t mix(uint64_t z) {
-  z += 0x9E3779B97F4A7C15ull;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
+using detail::mix64;
 
 }  // namespace
 
-void manual_seed(uint64_t seed) { g_seed_state.store(mix(seed)); }
-uint64_t next_seed() { return mix(g_seed_state.fetch_add(1)); }
+void manual_seed(uint64_t seed) { g_seed_state.store(mix64(seed)); }
+uint64_t next_seed() { return mix64(g_seed_state.fetch_add(1)); }
 
 Var embedding(const Var& weight, const Tensor& indices) {
   if (weight.ndim() != 2) throw Error("embedding: weight must be [num_embeddings, dim]");
@@ -65,13 +59,13 @@ Var dropout(const Var& a, double p, uint64_t seed) {
     Tensor mask = Tensor::empty(a.shape(), a.dtype());
     Tensor out = Tensor::empty(a.shape(), a.dtype());
     const T scale = static_cast<T>(1.0 / (1.0 - p));
-    const uint64_t threshold = static_cast<uint64_t>(p * 18446744073709551616.0);
+    const uint64_t threshold = detail::drop_threshold(p);
     const T* px = a.data().data<T>();
     T* pm = mask.data<T>();
     T* po = out.data<T>();
     parallel_for(a.numel(), kElementwiseGrain, [&](int64_t b, int64_t e) {
       for (int64_t i = b; i < e; ++i) {
-        pm[i] = mix(seed ^ mix(static_cast<uint64_t>(i))) < threshold ? T(0) : scale;
+        pm[i] = detail::is_dropped(seed, static_cast<uint64_t>(i), threshold) ? T(0) : scale;
         po[i] = px[i] * pm[i];
       }
     });

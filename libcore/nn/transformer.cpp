@@ -4,7 +4,7 @@
 namespace histpol::nn {
 
 TransformerEncoderLayer::TransformerEncoderLayer(const TransformerLayerOptions& o)
-    : self_attn(o.d_model, o.nhead),
+    : self_attn(o.d_model, o.nhead, true, o.attention_dropout),
       linear1(o.d_model, o.dim_feedforward),
       linear2(o.dim_feedforward, o.d_model),
       norm1(o.d_model, o.layer_norm_eps),
@@ -35,8 +35,8 @@ Var TransformerEncoderLayer::forward(const Var& x, const Tensor& mask, bool caus
 }
 
 TransformerDecoderLayer::TransformerDecoderLayer(const TransformerLayerOptions& o)
-    : self_attn(o.d_model, o.nhead),
-      multihead_attn(o.d_model, o.nhead),
+    : self_attn(o.d_model, o.nhead, true, o.attention_dropout),
+      multihead_attn(o.d_model, o.nhead, true, o.attention_dropout),
       linear1(o.d_model, o.dim_feedforward),
       linear2(o.dim_feedforward, o.d_model),
       norm1(o.d_model, o.layer_norm_eps),

@@ -17,6 +17,9 @@ struct TransformerLayerOptions {
   Activation activation = Activation::kRelu;
   bool norm_first = false;  // false: post-norm (torch's default); true: pre-norm
   double layer_norm_eps = 1e-5;
+  // Dropout on the attention probabilities (MultiheadAttention's dropout). torch's layers use
+  // `dropout` here too; set attention_dropout = dropout for that. 0 keeps the attention exact.
+  double attention_dropout = 0.0;
 };
 
 class TransformerEncoderLayer : public Module {

@@ -89,6 +89,61 @@ TEST(OpsForward, ResultsAreBitIdenticalAcrossRunsAndThreadCounts) {
   EXPECT_EQ(one, first);
 }
 
+TEST(OpsForward, AttentionDropoutMaskIsSeededScaledAndThreadCountIndependent) {
+  // q = k = 0 makes every probability 1/Lk; v = identity per head makes the output the dropped
+  // probabilities themselves.
+  const int64_t B = 4, H = 2, L = 64;
+  Var q(Tensor::zeros({B, H, L, L}, DType::kF32));
+  Tensor eye = Tensor::zeros({B, H, L, L}, DType::kF32);
+  for (int64_t bh = 0; bh < B * H; ++bh)
+    for (int64_t i = 0; i < L; ++i) eye.data<float>()[(bh * L + i) * L + i] = 1.0f;
+  Var v(eye);
+  const double p = 0.25;
+  const auto run = [&] { return scaled_dot_product_attention(q, q, v, Tensor(), false, 0.0, p, 9); };
+  const auto out = run().data().to_vector();
+  int64_t zeros = 0;
+  for (double x : out) {
+    if (x == 0) {
+      ++zeros;
+    } else {
+      ASSERT_NEAR(x, 1.0 / (L * (1 - p)), 1e-6);
+    }
+  }
+  EXPECT_NEAR(static_cast<double>(zeros) / static_cast<double>(out.size()), p, 0.01);
+  set_num_threads(1);
+  const auto one = run().data().to_vector();
+  set_num_threads(2);
+  EXPECT_EQ(one, out);
+  EXPECT_NE(scaled_dot_product_attention(q, q, v, Tensor(), false, 0.0, p, 10).data().to_vector(),
+            out);
+  // p = 0 is exactly the attention without dropout.
+  EXPECT_EQ(scaled_dot_product_attention(q, q, v, Tensor(), false, 0.0, 0.0, 9).data().to_vector(),
+            scaled_dot_product_attention(q, q, v).data().to_vector());
+}
+
+TEST(OpsForward, PackedAttentionDropsTheSameProbabilitiesAsTheSplitHeadOp) {
+  Var qkv(random_tensor({3, 40, 48}, 21, -1, 1, DType::kF32), true);
+  auto heads = [&](int64_t col) {
+    return permute(reshape(slice(qkv, 2, col, col + 16), {3, 40, 4, 4}), {0, 2, 1, 3});
+  };
+  auto run = [&] {
+    return multi_head_attention(qkv, 0, qkv, 16, qkv, 32, 4, 4, Tensor(), true, 0.0, 0.3, 123);
+  };
+  Var ref = scaled_dot_product_attention(heads(0), heads(16), heads(32), Tensor(), true, 0.0,
+                                         0.3, 123);
+  const auto want = reshape(permute(ref, {0, 2, 1, 3}), {3, 40, 16}).data().to_vector();
+  const auto got = run().data().to_vector();
+  for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], want[i], 1e-5);
+  sum(run() * run()).backward();
+  const auto grad2 = qkv.grad().to_vector();
+  qkv.zero_grad();
+  set_num_threads(1);
+  EXPECT_EQ(run().data().to_vector(), got);
+  sum(run() * run()).backward();
+  set_num_threads(2);
+  EXPECT_EQ(qkv.grad().to_vector(), grad2);
+}
+
 TEST(OpsForward, ShapeErrorsAreReported) {
   Var a(Tensor::zeros({2, 3})), b(Tensor::zeros({4, 5}));
   EXPECT_THROW(matmul(a, b), Error);

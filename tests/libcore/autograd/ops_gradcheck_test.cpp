@@ -171,6 +171,23 @@ TEST(OpsGradcheck, MultiHeadAttentionOnPackedAndSeparateProjections) {
   for (size_t i = 0; i < got.size(); ++i) EXPECT_NEAR(got[i], want[i], 1e-12);
 }
 
+TEST(OpsGradcheck, AttentionProbabilityDropout) {
+  // A fixed seed makes the mask a constant of the function, so differences see it too.
+  Var q = leaf({2, 2, 3, 4}, 47), k = leaf({2, 2, 5, 4}, 48), v = leaf({2, 2, 5, 4}, 49);
+  Tensor pad = u8_mask({2, 5}, {0, 0, 0, 1, 1, 0, 1, 0, 0, 0});
+  EXPECT_GRADCHECK((std::vector<Var>{q, k, v}), [&] {
+    return scaled_dot_product_attention(q, k, v, pad, false, 0.0, 0.4, 77);
+  });
+  Var qkv = leaf({2, 4, 12}, 50), qx = leaf({2, 4, 5}, 51), kv = leaf({2, 3, 8}, 52);
+  Tensor pad3 = u8_mask({2, 3}, {0, 0, 1, 0, 1, 0});
+  EXPECT_GRADCHECK((std::vector<Var>{qkv}), [&] {
+    return multi_head_attention(qkv, 0, qkv, 4, qkv, 8, 2, 2, Tensor(), true, 0.0, 0.3, 5);
+  });
+  EXPECT_GRADCHECK((std::vector<Var>{qx, kv}), [&] {
+    return multi_head_attention(qx, 1, kv, 0, kv, 4, 2, 2, pad3, false, 0.9, 0.5, 6);
+  });
+}
+
 TEST(OpsGradcheck, AttentionPoolWithPadding) {
   Var x = leaf({3, 4, 5}, 42), u = leaf({2, 5}, 43);
   Tensor pad = u8_mask({3, 4}, {0, 0, 0, 0, 0, 1, 0, 1, 1, 1, 1, 1});  // track 2 fully hidden

@@ -65,6 +65,24 @@ TEST_F(ModuleGradcheck, SelfAndCrossAttentionWithMasks) {
   expect_module_gradcheck(mha, {x, mem, val}, [&] { return mha.forward(x, mem, val); });
 }
 
+TEST_F(ModuleGradcheck, AttentionWithProbabilityDropoutInTrainingMode) {
+  // Training mode, with the dropout seed stream reset on every call, so the mask is fixed.
+  MultiheadAttention mha(4, 2, true, 0.4);
+  Var x = input({2, 3, 4}, 8), mem = input({2, 5, 4}, 9);
+  std::vector<Var> leaves{x, mem};
+  for (Var* p : mha.parameters()) leaves.push_back(*p);
+  mha.train();
+  const auto f = [&] {
+    ag::manual_seed(11);
+    return mha.forward(x, x, x, Tensor(), true) + ag::sum(mha.forward(x, mem, mem), 2, true);
+  };
+  const auto r = ag::check_jacobian(leaves, f);
+  EXPECT_TRUE(r.ok) << r.report << " (max error " << r.max_abs_error << ")";
+  const auto trained = f().data().to_vector();
+  mha.eval();
+  EXPECT_NE(f().data().to_vector(), trained);  // the mask really was applied
+}
+
 TEST_F(ModuleGradcheck, AttentionPoolMatchesMultiheadAttentionAndItsGradients) {
   AttentionPool pool(6, 2);
   pool.attn.in_proj_bias.data().copy_from(input({18}, 20).data());  // nonzero biases

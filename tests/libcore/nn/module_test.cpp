@@ -79,6 +79,30 @@ TEST(Module, DropoutOnlyInTrainingMode) {
   EXPECT_NE(layer.forward(x).data().to_vector(), a);
 }
 
+TEST(Module, AttentionDropoutOnlyInTrainingModeAndOptInForLayers) {
+  manual_seed(3);
+  MultiheadAttention mha(8, 2, true, 0.5);
+  EXPECT_EQ(mha.dropout(), 0.5);
+  EXPECT_THROW(mha.set_dropout(1.0), Error);
+  Tensor xt = Tensor::zeros({2, 5, 8}, DType::kF32);
+  for (int64_t i = 0; i < xt.numel(); ++i) xt.data<float>()[i] = std::sin(0.37f * i);
+  Var x(xt);
+  mha.eval();
+  const auto a = mha.forward(x, x, x).data().to_vector();
+  mha.set_dropout(0.0);
+  EXPECT_EQ(mha.forward(x, x, x).data().to_vector(), a);
+  mha.set_dropout(0.5);
+  mha.train();
+  const auto b = mha.forward(x, x, x).data().to_vector();
+  EXPECT_NE(b, a);
+  EXPECT_NE(mha.forward(x, x, x).data().to_vector(), b);  // a fresh mask every forward
+  // Layers keep exact attention unless asked: attention_dropout defaults to 0.
+  TransformerLayerOptions o{8, 2, 16, 0.1};
+  EXPECT_EQ(TransformerEncoderLayer(o).self_attn.dropout(), 0.0);
+  o.attention_dropout = 0.1;
+  EXPECT_EQ(TransformerDecoderLayer(o).multihead_attn.dropout(), 0.1);
+}
+
 TEST(Module, SeededConstructionIsReproducible) {
   manual_seed(42);
   Linear a(5, 7);
