@@ -2,3 +2,7 @@
 add_executable(bench_autograd bench_train_step.cpp bench_models.cpp)
 target_link_libraries(bench_autograd PRIVATE histpol_optim)
 target_compile_options(bench_autograd PRIVATE $<$<CONFIG:Release>:-O3>)
+
+# The PyTorch cross-check's C++ half (scripts/crosscheck_autograd_torch.sh); not a test.
+add_executable(autograd_torch_crosscheck torch_crosscheck.cpp)
+target_link_libraries(autograd_torch_crosscheck PRIVATE histpol_nn histpol_safetensors)
