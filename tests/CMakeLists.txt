@@ -17,11 +17,17 @@ function(histpol_add_test)
   gtest_discover_tests(${T_NAME} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${T_TIMEOUT})
 endfunction()
 
+# A regex of test folders to leave out of this build directory (a developer aid while another
+# folder is mid-edit in a shared checkout), e.g. -DHISTPOL_TEST_EXCLUDE=libcore/runtime.
+set(HISTPOL_TEST_EXCLUDE "" CACHE STRING "Regex of test folders to skip")
 file(GLOB_RECURSE HISTPOL_TEST_LISTS CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/*/CMakeLists.txt)
 list(SORT HISTPOL_TEST_LISTS)
 foreach(list_file ${HISTPOL_TEST_LISTS})
   get_filename_component(dir ${list_file} DIRECTORY)
+  if(HISTPOL_TEST_EXCLUDE AND dir MATCHES "${HISTPOL_TEST_EXCLUDE}")
+    continue()
+  endif()
   if(NOT dir MATCHES "/benchmarks")
     add_subdirectory(${dir})
   endif()

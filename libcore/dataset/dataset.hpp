@@ -72,6 +72,7 @@ struct Sample {
   int num_objects = 0, points_per_object = 0, history = 0;  // N, K, L
   std::vector<float> tracks;             // N x K x L x 3: normalised displacement from frame 0
   std::vector<uint8_t> track_visible;    // N x K x L
+  std::vector<float> track_position;     // N x K x 3: position at frame L-1, normalised to the workspace
 };
 
 struct AugmentOptions {

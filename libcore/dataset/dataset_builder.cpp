@@ -9,34 +9,14 @@
 #include "libcore/base/error.hpp"
 #include "libcore/base/progress.hpp"
 #include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/observation.hpp"
 #include "libcore/dataset/rotation6d.hpp"
 #include "libcore/geometry/camera.hpp"
-#include "libcore/perception/pcl_bridge.hpp"
 #include "libcore/perception/track_file.hpp"
 
 namespace histpol::dataset {
 namespace fs = std::filesystem;
 
-namespace {
-
-// Cropped to the workspace and voxel-downsampled (PCL VoxelGrid), rgb in [0, 1].
-void append_cloud(const cv::Mat& color, const cv::Mat& depth, const store::CameraInfo& cam, const Eigen::Matrix4d& T_base_cam,
-                  const DatasetOptions& o, std::vector<float>& out) {
-  std::vector<float> cloud;
-  const auto pin = geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height);
-  const Normalization& n = o.normalization;
-  for (const auto& p : geometry::depth_to_points(depth, pin, cam.depth_scale, o.cloud_stride_px)) {
-    const Eigen::Vector3d X = geometry::transform_point(T_base_cam, p.X_cam);
-    if ((X.array() < n.trans_min.array()).any() || (X.array() > n.trans_max.array()).any()) continue;
-    const cv::Vec3b c = color.at<cv::Vec3b>(p.v, p.u);
-    cloud.insert(cloud.end(), {static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()), c[2] / 255.f,
-                               c[1] / 255.f, c[0] / 255.f});
-  }
-  const std::vector<float> down = perception::pcl_bridge::voxel_downsample(cloud, o.voxel_m);
-  out.insert(out.end(), down.begin(), down.end());
-}
-
-}  // namespace
 
 DatasetSummary build_dataset(const DatasetOptions& o) {
   const auto start = std::chrono::steady_clock::now();
@@ -86,11 +66,13 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     for (int64_t t = 0; t < T; ++t) {
       const cv::Mat color = ep.color(serial, t);
       if (o.obs == "image") {
-        cv::Mat small;
-        cv::resize(color, small, {o.image_width, o.image_height}, 0, 0, cv::INTER_AREA);
+        const cv::Mat small = image_observation(color, o.image_width, o.image_height);
         images.insert(images.end(), small.data, small.data + small.total() * 3);
       } else {
-        append_cloud(color, ep.depth(serial, t), cam, ep.T_base_cam(serial, t), o, cloud);
+        const auto pinhole = geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height);
+        const std::vector<float> frame_cloud = cloud_observation(color, ep.depth(serial, t), pinhole, cam.depth_scale,
+                                                                 ep.T_base_cam(serial, t), o.normalization, o.voxel_m, o.cloud_stride_px);
+        cloud.insert(cloud.end(), frame_cloud.begin(), frame_cloud.end());
         offsets.push_back(static_cast<int64_t>(cloud.size() / 6));
       }
       progress.add(1);

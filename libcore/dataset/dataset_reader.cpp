@@ -6,6 +6,7 @@
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/observation.hpp"
 #include "libcore/dataset/rotation6d.hpp"
 
 namespace histpol::dataset {
@@ -44,6 +45,11 @@ TrackDataset TrackDataset::open(const fs::path& dir) {
     const auto& ts = ep->tracks.shape();
     if (ts.size() != 4 || ts[2] != ep->frames || ep->actions.shape() != std::vector<int64_t>{ep->frames, kActionDim})
       throw Error("cached arrays disagree with dataset.json", ErrorContext{ed.string(), {}, {}, "rebuild the dataset"});
+    const auto& tracks_h = ep->tracks.header();
+    if (tracks_h.dtype.descr() != "<f4" || tracks_h.fortran_order || ep->visible.header().dtype.descr() != "|u1" ||
+        ep->visible.shape() != std::vector<int64_t>{ts[0], ts[1], ts[2]})
+      throw Error("tracks.npy must be <f4 C-order and visible.npy |u1 of the same [N, K, T]",
+                  ErrorContext{ed.string(), {}, "tracks", "rebuild the dataset with histpol dataset"});
     ep->N = static_cast<int>(ts[0]);
     ep->K = static_cast<int>(ts[1]);
     if (d.obs_ == "image") ep->images.emplace(ed / "obs_image.npy");
@@ -117,22 +123,13 @@ Sample TrackDataset::make_sample(const Episode& e, int64_t t, int drop, const Ei
   };
   action_at(t, s.proprio);
   for (int h = 0; h < horizon_; ++h) action_at(std::min<int64_t>(t + 1 + h, e.frames - 1), s.actions);
-  // History: frames [0, L) of every track, as displacement from the track's first frame
-  // (relative tracks only rotate under augmentation).
-  const int64_t T = e.frames;
-  s.tracks.reserve(static_cast<size_t>(e.N) * e.K * s.history * 3);
-  for (int n = 0; n < e.N; ++n)
-    for (int k = 0; k < e.K; ++k) {
-      const int64_t base = (static_cast<int64_t>(n) * e.K + k) * T;
-      const Eigen::Vector3d p0(e.tracks.at(base * 3), e.tracks.at(base * 3 + 1), e.tracks.at(base * 3 + 2));
-      for (int64_t f = 0; f < s.history; ++f) {
-        const int64_t i = (base + f) * 3;
-        const Eigen::Vector3d d = R_aug * (Eigen::Vector3d(e.tracks.at(i), e.tracks.at(i + 1), e.tracks.at(i + 2)) - p0);
-        const Eigen::Vector3d q = norm_.normalize_relative_track(d);
-        s.tracks.insert(s.tracks.end(), {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())});
-        s.track_visible.push_back(static_cast<uint8_t>(e.visible.at(base + f)));
-      }
-    }
+  // History: frames [0, L) of every track (relative tracks only rotate under augmentation).
+  // Both arrays were written by build_dataset as F32 and U8 (checked in open()).
+  const TrackHistoryView view{reinterpret_cast<const float*>(e.tracks.data()), e.visible.data(), e.N, e.K, e.frames};
+  TrackFeatures features = track_features(view, s.history, norm_, T_aug ? *T_aug : Eigen::Matrix4d::Identity());
+  s.tracks = std::move(features.displacement);
+  s.track_visible = std::move(features.visible);
+  s.track_position = std::move(features.last_position);
   if (e.images) {
     const auto& shape = e.images->shape();
     const int H = static_cast<int>(shape[1]), W = static_cast<int>(shape[2]);

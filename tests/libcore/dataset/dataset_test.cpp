@@ -128,6 +128,12 @@ TEST(Dataset, TracksAreDisplacementsFromTheFirstFrame) {
     EXPECT_NEAR(s.tracks[static_cast<size_t>(f) * 3 + c],
                 std::clamp((fx.tcp(f)[c] - fx.tcp(0)[c]) / ds.normalization().rel_track_range[c], -1.0, 1.0), 1e-5);
   EXPECT_EQ(s.track_visible[static_cast<size_t>(f)], 1);
+  // The absolute position of each point at the last history frame, in the workspace's [-1, 1].
+  ASSERT_EQ(s.track_position.size(), static_cast<size_t>(s.num_objects) * s.points_per_object * 3);
+  const auto& n = ds.normalization();
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(s.track_position[static_cast<size_t>(c)],
+                std::clamp((fx.tcp(24)[c] - n.trans_min[c]) / (n.trans_max[c] - n.trans_min[c]) * 2 - 1, -1.0, 1.0), 1e-5);
 }
 
 TEST(Dataset, ActionChunkIsTheNextFramesWithTheLastRepeated) {

@@ -1,0 +1,122 @@
+// Collating samples: images to normalised CHW floats, tracks to padded patch tensors.
+#include "libcore/policy/batch.hpp"
+
+#include <algorithm>
+#include <cstring>
+
+#include "libcore/base/error.hpp"
+
+namespace histpol::policy {
+
+int64_t num_patches(int64_t frames, int patch) { return (frames + patch - 1) / patch; }
+
+void patchify_track(const float* xyz, int64_t frames, int patch, float* out) {
+  const int64_t n = num_patches(frames, patch);
+  for (int64_t p = 0; p < n; ++p)
+    for (int f = 0; f < patch; ++f) {
+      const int64_t src = std::min<int64_t>(p * patch + f, frames - 1);
+      std::memcpy(out + (p * patch + f) * 3, xyz + src * 3, 3 * sizeof(float));
+    }
+}
+
+namespace {
+
+// ImageNet statistics, as torchvision and RISE normalise colour.
+constexpr float kMean[3] = {0.485f, 0.456f, 0.406f};
+constexpr float kStd[3] = {0.229f, 0.224f, 0.225f};
+
+void check_sample(const dataset::Sample& s, const PolicyConfig& c) {
+  auto fail = [&](const std::string& what) {
+    throw Error("sample does not fit the policy: " + what, ErrorContext{s.episode, s.frame, {}, "train on a dataset made for this config"});
+  };
+  if (s.proprio.size() != 10) fail("proprioception must have 10 values");
+  if (c.obs == "image") {
+    if (s.image.empty() || s.image.type() != CV_8UC3 || s.image.cols != c.image_width || s.image.rows != c.image_height)
+      fail("image must be " + std::to_string(c.image_width) + "x" + std::to_string(c.image_height) + " BGR");
+  }
+  if (c.uses_tracks()) {
+    if (s.num_objects != c.num_objects || s.points_per_object != c.points_per_object)
+      fail("tracks are " + std::to_string(s.num_objects) + " objects x " + std::to_string(s.points_per_object) + " points, config wants " +
+           std::to_string(c.num_objects) + " x " + std::to_string(c.points_per_object));
+    if (s.history < 1 || s.tracks.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * s.history * 3)
+      fail("track history is empty or has the wrong size");
+    if (c.track.object_position && s.track_position.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * 3)
+      fail("track positions missing");
+  }
+}
+
+}  // namespace
+
+Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c, bool with_actions) {
+  Batch b;
+  b.size = static_cast<int64_t>(samples.size());
+  if (b.size == 0) throw Error("empty batch");
+  for (const auto& s : samples) check_sample(s, c);
+  const int64_t B = b.size;
+  b.proprio = Tensor::empty({B, 10});
+  for (int64_t i = 0; i < B; ++i) std::copy(samples[i].proprio.begin(), samples[i].proprio.end(), b.proprio.data<float>() + i * 10);
+  if (with_actions) {
+    b.actions = Tensor::empty({B, c.horizon, 10});
+    for (int64_t i = 0; i < B; ++i) {
+      if (samples[i].actions.size() != static_cast<size_t>(c.horizon) * 10)
+        throw Error("action chunk has the wrong horizon", ErrorContext{samples[i].episode, samples[i].frame, "actions", {}});
+      std::copy(samples[i].actions.begin(), samples[i].actions.end(), b.actions.data<float>() + i * c.horizon * 10);
+    }
+  }
+  if (c.obs == "image") {
+    const int H = c.image_height, W = c.image_width;
+    b.image = Tensor::empty({B, 3, H, W});
+    float* out = b.image.data<float>();
+    for (int64_t i = 0; i < B; ++i)
+      for (int y = 0; y < H; ++y) {
+        const uint8_t* row = samples[i].image.ptr<uint8_t>(y);
+        for (int x = 0; x < W; ++x)
+          for (int ch = 0; ch < 3; ++ch)  // BGR -> RGB planes
+            out[((i * 3 + ch) * H + y) * W + x] = (row[x * 3 + (2 - ch)] / 255.f - kMean[ch]) / kStd[ch];
+      }
+  } else {
+    b.cloud_offsets.push_back(0);
+    for (const auto& s : samples) b.cloud_offsets.push_back(b.cloud_offsets.back() + static_cast<int64_t>(s.cloud.size() / 6));
+    b.cloud = Tensor::empty({std::max<int64_t>(1, b.cloud_offsets.back()), 6});
+    b.cloud.fill(0.0);
+    for (int64_t i = 0; i < B; ++i) std::copy(samples[i].cloud.begin(), samples[i].cloud.end(), b.cloud.data<float>() + b.cloud_offsets[i] * 6);
+  }
+  if (!c.uses_tracks()) return b;
+  const int N = c.num_objects, K = c.points_per_object, P = c.track.patch;
+  const int64_t window = c.track.history_window;
+  int64_t n_max = 1;
+  for (const auto& s : samples) n_max = std::max(n_max, num_patches(window > 0 ? std::min<int64_t>(window, s.history) : s.history, P));
+  const int64_t rows = B * N * K;
+  b.track_patches = Tensor::zeros({rows, n_max, 3 * P});
+  b.track_mask = Tensor::full({rows, n_max}, 1.0, ag::DType::kU8);
+  b.object_position = Tensor::zeros({B, N, 3});
+  std::vector<float> rebased;
+  for (int64_t i = 0; i < B; ++i) {
+    const auto& s = samples[i];
+    const int64_t L = s.history;
+    const int64_t begin = window > 0 ? std::max<int64_t>(0, L - window) : 0;
+    const int64_t frames = L - begin;
+    const int64_t n = num_patches(frames, P);
+    for (int track = 0; track < N * K; ++track) {
+      const float* xyz = s.tracks.data() + (static_cast<size_t>(track) * L + begin) * 3;
+      if (begin > 0) {
+        // The window baseline sees its window only: displacements from the window's first frame.
+        rebased.assign(xyz, xyz + frames * 3);
+        for (int64_t f = 0; f < frames; ++f)
+          for (int k = 0; k < 3; ++k) rebased[f * 3 + k] -= xyz[k];
+        xyz = rebased.data();
+      }
+      const int64_t row = i * N * K + track;
+      patchify_track(xyz, frames, P, b.track_patches.data<float>() + row * n_max * 3 * P);
+      std::fill_n(b.track_mask.data<uint8_t>() + row * n_max, n, uint8_t{0});
+    }
+    if (c.track.object_position)
+      for (int o = 0; o < N; ++o)
+        for (int k = 0; k < K; ++k)
+          for (int a = 0; a < 3; ++a)
+            b.object_position.data<float>()[(i * N + o) * 3 + a] += s.track_position[(static_cast<size_t>(o) * K + k) * 3 + a] / K;
+  }
+  return b;
+}
+
+}  // namespace histpol::policy

@@ -1,0 +1,37 @@
+// A training or inference batch: dataset samples collated into tensors, with each track cut
+// into patches of P frames (paper Sec. III-C step 2) and padded to the longest in the batch.
+#pragma once
+
+#include <vector>
+
+#include "libcore/autograd/tensor.hpp"
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/policy/policy_config.hpp"
+
+namespace histpol::policy {
+
+using ag::Tensor;
+
+struct Batch {
+  int64_t size = 0;                    // B
+  uint64_t seed = 0;                   // the step's sampling noise (diffusion timesteps and noise)
+  Tensor image;                        // [B, 3, H, W] ImageNet-normalised RGB (image policies)
+  Tensor cloud;                        // [P_total, 6] xyz (base, m) + rgb (cloud policies)
+  std::vector<int64_t> cloud_offsets;  // B + 1: sample b's points are rows [o[b], o[b+1])
+  Tensor proprio;                      // [B, 10]
+  Tensor actions;                      // [B, H, 10] targets (empty at inference)
+  // Tracks (history-aware policies): one row per (sample, object, point).
+  Tensor track_patches;                // [B*N*K, n, 3P] displacement patches
+  Tensor track_mask;                   // [B*N*K, n] u8, 1 = padding patch
+  Tensor object_position;              // [B, N, 3] the object's current position, in [-1, 1]
+};
+
+// The patches of one track of L frames (rows of 3 floats): ceil(L / P) patches, the last one
+// padded by repeating the last frame (reference 2.1), written to out[0 .. n*3P).
+int64_t num_patches(int64_t frames, int patch);
+void patchify_track(const float* frames_xyz, int64_t frames, int patch, float* out);
+
+// `with_actions` copies the targets (training/validation); inference batches leave them empty.
+Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& config, bool with_actions);
+
+}  // namespace histpol::policy

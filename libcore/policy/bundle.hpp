@@ -1,0 +1,74 @@
+// Export bundles (`histpol export RUN --out BUNDLE`): everything the robot runtime needs, and
+// nothing from the training machine.
+//   BUNDLE/bundle.json        format and version, the policy architecture, normalisation,
+//                             horizon, control rate, camera (intrinsics, extrinsics, depth
+//                             scale), observation settings, safety workspace, tracker settings
+//                             and tracked objects, provenance, and the weights' size and CRC-32
+//   BUNDLE/model.safetensors  the weights under PyTorch-style names (F32)
+// load_bundle() refuses a bundle whose manifest is malformed or from another format version,
+// whose weights are truncated or corrupt (size, CRC-32, strict safetensors parse), or whose
+// tensors do not match the architecture (missing, unexpected or mis-shaped names).
+#pragma once
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "libcore/dataset/normalization.hpp"
+#include "libcore/perception/point_sampling.hpp"
+#include "libcore/perception/point_tracker.hpp"
+#include "libcore/policy/policy.hpp"
+
+namespace histpol::policy {
+
+constexpr int kBundleFormatVersion = 1;
+
+struct BundleCamera {
+  std::string serial;
+  int width = 0, height = 0;
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  Eigen::Matrix4d T_base_cam = Eigen::Matrix4d::Identity();
+  double depth_scale = 1000.0;
+};
+
+struct Bundle {
+  nlohmann::json manifest;                 // bundle.json as written
+  PolicyConfig config;
+  dataset::Normalization normalization;
+  double control_hz = 10.0;
+  std::string obs = "image";
+  double voxel_m = 0.005;
+  int cloud_stride_px = 2;
+  BundleCamera camera;
+  Eigen::Vector3d workspace_min = Eigen::Vector3d::Zero(), workspace_max = Eigen::Vector3d::Zero();
+  std::string task;
+  std::vector<std::string> objects;        // tracked objects, in training order
+  perception::TrackerOptions tracker;
+  perception::SamplingOptions sampling;
+  std::unique_ptr<Policy> model;           // weights loaded, eval mode
+};
+
+struct ExportOptions {
+  std::filesystem::path run;
+  std::filesystem::path out;
+  double workspace_margin_m = 0.05;        // the safety box: the demonstrations' TCP range + margin
+};
+
+struct ExportSummary {
+  int64_t parameters = 0;
+  uint64_t weight_bytes = 0;
+  std::string policy;
+};
+
+ExportSummary export_bundle(const ExportOptions& options);
+Bundle load_bundle(const std::filesystem::path& dir);
+
+// The tracker's resolved JSON config (track files' metadata) back to options.
+perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j);
+perception::SamplingOptions sampling_options_from_json(const nlohmann::json& j);
+
+}  // namespace histpol::policy

@@ -1,0 +1,64 @@
+// Building the policy's token sequence from a batch.
+#include "libcore/policy/observation_tokens.hpp"
+
+#include <cstring>
+
+namespace histpol::policy {
+
+ObservationTokens::ObservationTokens(const PolicyConfig& c)
+    : proprio_proj(c.proprio_dim, c.d_model), token_type(3, c.d_model), config_(c) {
+  register_module("proprio_proj", proprio_proj);
+  if (c.uses_cloud()) {
+    cloud_encoder = std::make_unique<CloudEncoder>(c);
+    register_module("cloud_encoder", *cloud_encoder);
+  } else {
+    image_encoder = std::make_unique<ImageEncoder>(c.image_width, c.image_height, c.cnn_channels, c.d_model);
+    register_module("image_encoder", *image_encoder);
+  }
+  if (c.uses_tracks()) {
+    track_encoder = std::make_unique<TrackEncoder>(c.track);
+    register_module("track_encoder", *track_encoder);
+    track_proj = std::make_unique<nn::Linear>(c.track.dim, c.d_model);
+    register_module("track_proj", *track_proj);
+    if (c.track.object_position) {
+      object_pos = std::make_unique<nn::Linear>(3, c.d_model);
+      register_module("object_pos", *object_pos);
+    }
+  }
+  register_module("token_type", token_type);
+}
+
+Var ObservationTokens::object_tokens(const Batch& b) const {
+  const int64_t B = b.size, N = config_.num_objects, K = config_.points_per_object;
+  Var tracks = track_encoder->forward(Var(b.track_patches), b.track_mask);         // [B*N*K, td]
+  Var objects = track_proj->forward(TrackEncoder::object_tokens(tracks, B, N, K));  // [B, N, d]
+  if (object_pos) objects = objects + object_pos->forward(Var(b.object_position));
+  return objects;
+}
+
+Tokens ObservationTokens::forward(const Batch& b) const {
+  const int64_t B = b.size;
+  auto type = [&](int64_t id) { return ag::reshape(ag::slice(token_type.weight, 0, id, id + 1), {1, 1, config_.d_model}); };
+  std::vector<Var> parts;
+  parts.push_back(ag::reshape(proprio_proj.forward(Var(b.proprio)), {B, 1, config_.d_model}) + type(0));
+  ag::Tensor obs_padding;
+  if (cloud_encoder) {
+    auto [cells, padding] = cloud_encoder->forward(b.cloud, b.cloud_offsets);
+    parts.push_back(cells + type(1));
+    obs_padding = padding;
+  } else {
+    parts.push_back(image_encoder->forward(Var(b.image)) + type(1));
+  }
+  if (track_encoder) parts.push_back(object_tokens(b) + type(2));
+  Tokens out;
+  out.tokens = ag::concat(parts, 1);
+  if (obs_padding.defined()) {
+    const int64_t L = out.tokens.size(1), M = obs_padding.size(1);
+    out.padding = ag::Tensor::zeros({B, L}, ag::DType::kU8);
+    for (int64_t i = 0; i < B; ++i)
+      std::memcpy(out.padding.data<uint8_t>() + i * L + 1, obs_padding.data<uint8_t>() + i * M, static_cast<size_t>(M));
+  }
+  return out;
+}
+
+}  // namespace histpol::policy

@@ -1,0 +1,40 @@
+// The token sequence every policy's transformer reads (paper Sec. III-D, Fig. 3 left):
+//   [proprioception] + [observation tokens: image grid or point-cloud cells] + [N object tokens]
+// each with a token-type embedding. The object tokens exist only for the history-aware
+// policies (hist-*); the baselines get the same sequence without them.
+#pragma once
+
+#include <memory>
+
+#include "libcore/nn/layers.hpp"
+#include "libcore/policy/batch.hpp"
+#include "libcore/policy/cloud_encoder.hpp"
+#include "libcore/policy/image_encoder.hpp"
+#include "libcore/policy/track_encoder.hpp"
+
+namespace histpol::policy {
+
+struct Tokens {
+  Var tokens;           // [B, L, d_model]
+  ag::Tensor padding;   // [B, L] u8, 1 = padding (undefined: no padding)
+};
+
+class ObservationTokens : public nn::Module {
+ public:
+  explicit ObservationTokens(const PolicyConfig& config);
+  Tokens forward(const Batch& batch) const;
+  // The object tokens alone, [B, N, d_model] (before the type embedding).
+  Var object_tokens(const Batch& batch) const;
+
+  nn::Linear proprio_proj;
+  std::unique_ptr<ImageEncoder> image_encoder;
+  std::unique_ptr<CloudEncoder> cloud_encoder;
+  std::unique_ptr<TrackEncoder> track_encoder;
+  std::unique_ptr<nn::Linear> track_proj, object_pos;
+  nn::Embedding token_type;  // 0 proprioception, 1 observation, 2 object
+
+ private:
+  PolicyConfig config_;
+};
+
+}  // namespace histpol::policy

@@ -1,0 +1,32 @@
+// A visuomotor policy: a module with a training loss and an action-chunk predictor over
+// batches (policy/batch.hpp). make_policy builds any of the six from a config.
+#pragma once
+
+#include <memory>
+
+#include "libcore/nn/module.hpp"
+#include "libcore/policy/batch.hpp"
+#include "libcore/policy/policy_config.hpp"
+
+namespace histpol::policy {
+
+using ag::Var;
+
+class Policy : public nn::Module {
+ public:
+  explicit Policy(const PolicyConfig& config) : config_(config) {}
+  const PolicyConfig& config() const { return config_; }
+  // The training objective on a batch with targets (a scalar).
+  virtual Var loss(const Batch& batch) const = 0;
+  // Normalised action chunks [B, horizon, 10]. Runs without a graph; `seed` fixes any sampling
+  // noise (diffusion), so a prediction is reproducible.
+  virtual ag::Tensor predict(const Batch& batch, uint64_t seed) const = 0;
+
+ protected:
+  PolicyConfig config_;
+};
+
+// Weights are drawn from nn's construction RNG (seed it with nn::manual_seed first).
+std::unique_ptr<Policy> make_policy(const PolicyConfig& config);
+
+}  // namespace histpol::policy

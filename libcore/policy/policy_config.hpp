@@ -1,0 +1,58 @@
+// The architecture of a policy, as a resolved JSON config saved with every run and bundle.
+// Defaults are sized to train on two CPU cores (widths 64-128); every size is configurable.
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace histpol::policy {
+
+struct TrackEncoderConfig {
+  int patch = 4;             // P frames per patch (paper Sec. III-C)
+  int dim = 64;              // patch embedding and track token width
+  int heads = 4;             // the learnable query's cross-attention heads
+  int ffn = 128;             // the FFN after the cross-attention
+  int history_window = 0;    // > 0: only the last h frames (the fixed-window baseline)
+  bool object_position = true;  // add the object's current position to its token (reference 2.2)
+};
+
+struct PolicyConfig {
+  std::string policy = "hist-act";  // hist-act | hist-dp | hist-rise | act | dp | rise
+  int horizon = 20;
+  int action_dim = 10;
+  int proprio_dim = 10;
+  // Observation (fixed by the dataset).
+  std::string obs = "image";
+  int image_width = 128, image_height = 96;
+  int num_objects = 0, points_per_object = 0;
+  // Backbone.
+  int d_model = 128;
+  int heads = 4;
+  int encoder_layers = 2;
+  int decoder_layers = 1;
+  int ffn = 512;
+  double dropout = 0.1;
+  std::vector<int> cnn_channels = {16, 32, 64, 128};  // image encoder stages (stride 2 each)
+  TrackEncoderConfig track;
+  // Diffusion heads (hist-dp, hist-rise, dp, rise).
+  int diffusion_train_steps = 100;
+  int diffusion_inference_steps = 16;
+  int diffusion_hidden = 256;
+  // Point-cloud encoder (hist-rise, rise).
+  double cloud_voxel_m = 0.02;
+  int max_cloud_tokens = 96;
+
+  bool uses_tracks() const { return policy.rfind("hist-", 0) == 0; }
+  bool uses_cloud() const { return policy == "hist-rise" || policy == "rise"; }
+  bool uses_diffusion() const { return policy != "hist-act" && policy != "act"; }
+
+  nlohmann::json to_json() const;
+  // Unknown keys and out-of-range values are errors naming the key (`where` names the file).
+  static PolicyConfig from_json(const nlohmann::json& j, const std::string& where = "");
+  void validate(const std::string& where = "") const;
+};
+
+bool is_policy_name(const std::string& name);
+
+}  // namespace histpol::policy

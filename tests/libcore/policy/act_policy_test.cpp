@@ -1,0 +1,113 @@
+// HistACT / ACT: shapes, names, and the point of the paper in miniature: two samples whose
+// current observations are identical but whose histories differ need different actions. The
+// history-aware policy learns both; the Markovian one cannot do better than their average.
+#include <gtest/gtest.h>
+
+#include "libcore/nn/flat_parameters.hpp"
+#include "libcore/nn/init.hpp"
+#include "libcore/optim/optim.hpp"
+#include "libcore/policy/act_policy.hpp"
+
+namespace histpol::policy {
+namespace {
+
+PolicyConfig small_config(const std::string& name) {
+  PolicyConfig c;
+  c.policy = name;
+  c.horizon = 4;
+  c.image_width = 32;
+  c.image_height = 24;
+  c.num_objects = 2;
+  c.points_per_object = 3;
+  c.d_model = 32;
+  c.heads = 4;
+  c.encoder_layers = 1;
+  c.decoder_layers = 1;
+  c.ffn = 64;
+  c.dropout = 0.0;
+  c.cnn_channels = {8, 16};
+  c.track.dim = 16;
+  c.track.heads = 2;
+  c.track.ffn = 32;
+  return c;
+}
+
+// The same image and proprioception; object 0 moved left (sign -1) or right (+1) in the past,
+// over `history` frames. The target chunk is sign * 0.5 everywhere.
+dataset::Sample ambiguous_sample(const PolicyConfig& c, float sign, int history) {
+  dataset::Sample s;
+  s.image = cv::Mat(c.image_height, c.image_width, CV_8UC3, cv::Scalar(90, 120, 200));
+  s.proprio.assign(10, 0.1f);
+  s.actions.assign(static_cast<size_t>(c.horizon) * 10, 0.5f * sign);
+  s.num_objects = c.num_objects;
+  s.points_per_object = c.points_per_object;
+  s.history = history;
+  for (int n = 0; n < c.num_objects; ++n)
+    for (int k = 0; k < c.points_per_object; ++k)
+      for (int f = 0; f < history; ++f) {
+        const float x = n == 0 && f > history / 3 ? 0.4f * sign : 0.f;  // moved, then stood still
+        s.tracks.insert(s.tracks.end(), {x, 0.01f * k, 0.f});
+        s.track_visible.push_back(1);
+      }
+  s.track_position.assign(static_cast<size_t>(c.num_objects) * c.points_per_object * 3, 0.f);  // now identical
+  return s;
+}
+
+double train_and_loss(const std::string& name) {
+  nn::manual_seed(1);
+  ag::manual_seed(1);
+  const PolicyConfig c = small_config(name);
+  ActPolicy policy(c);
+  nn::FlatParameters flat(policy);
+  optim::AdamW adam(flat, {.lr = 3e-3, .weight_decay = 0});
+  const Batch batch = collate({ambiguous_sample(c, -1, 23), ambiguous_sample(c, +1, 30)}, c, true);
+  double loss = 0;
+  for (int step = 0; step < 150; ++step) {
+    flat.zero_grad();
+    ag::Var l = policy.loss(batch);
+    loss = l.item();
+    l.backward();
+    adam.step();
+  }
+  return loss;
+}
+
+TEST(ActPolicy, HistoryDisambiguatesIdenticalObservations) {
+  const double hist = train_and_loss("hist-act"), markov = train_and_loss("act");
+  EXPECT_LT(hist, 0.05) << "HistACT fits both histories";
+  EXPECT_GT(markov, 0.4) << "ACT sees one observation with two targets (L1 optimum: 0.5)";
+}
+
+TEST(ActPolicy, PredictShapesAndDeterminism) {
+  nn::manual_seed(2);
+  const PolicyConfig c = small_config("hist-act");
+  ActPolicy policy(c);
+  policy.eval();
+  const Batch batch = collate({ambiguous_sample(c, 1, 9)}, c, false);
+  const ag::Tensor a = policy.predict(batch, 0), b = policy.predict(batch, 0);
+  EXPECT_EQ(a.shape(), (ag::Shape{1, 4, 10}));
+  EXPECT_EQ(a.to_vector(), b.to_vector());
+  std::vector<std::string> names;
+  for (const auto& [n, v] : policy.named_parameters()) names.push_back(n);
+  for (const char* expected : {"obs.track_encoder.pool.query", "obs.image_encoder.stem.weight", "encoder.layers.0.self_attn.in_proj_weight",
+                               "decoder.layers.0.multihead_attn.in_proj_weight", "query_embed", "action_head.weight", "obs.token_type.weight"})
+    EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
+  // The baseline has no track parameters at all.
+  ActPolicy act(small_config("act"));
+  for (const auto& [n, v] : act.named_parameters()) EXPECT_EQ(n.find("track"), std::string::npos) << n;
+}
+
+TEST(Collate, HistoryWindowKeepsTheLastFramesRelativeToTheWindowStart) {
+  PolicyConfig c = small_config("hist-act");
+  c.track.patch = 2;
+  c.track.history_window = 4;
+  dataset::Sample s = ambiguous_sample(c, 1, 10);
+  for (size_t f = 0; f < 10; ++f) s.tracks[f * 3] = static_cast<float>(f);  // track 0: x = frame index
+  const Batch b = collate({s}, c, false);
+  ASSERT_EQ(b.track_patches.shape(), (ag::Shape{6, 2, 6}));
+  const float* p = b.track_patches.data<float>();
+  for (int f = 0; f < 4; ++f) EXPECT_FLOAT_EQ(p[f * 3], static_cast<float>(f)) << "frames 6..9 minus frame 6";
+}
+
+}  // namespace
+}  // namespace histpol::policy

@@ -1,0 +1,54 @@
+// Policy configs: JSON round trip and errors that name the key.
+#include <gtest/gtest.h>
+
+#include "libcore/base/error.hpp"
+#include "libcore/policy/policy_config.hpp"
+
+namespace histpol::policy {
+namespace {
+
+PolicyConfig tracked() {
+  PolicyConfig c;
+  c.num_objects = 2;
+  c.points_per_object = 5;
+  return c;
+}
+
+TEST(PolicyConfig, JsonRoundTrip) {
+  PolicyConfig c = tracked();
+  c.d_model = 64;
+  c.track.history_window = 40;
+  c.cnn_channels = {8, 16};
+  const PolicyConfig back = PolicyConfig::from_json(c.to_json());
+  EXPECT_EQ(back.to_json(), c.to_json());
+  EXPECT_EQ(back.track.history_window, 40);
+}
+
+TEST(PolicyConfig, ErrorsNameTheKey) {
+  auto message = [](const nlohmann::json& j) {
+    try {
+      PolicyConfig::from_json(j, "cfg.json");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  nlohmann::json j = tracked().to_json();
+  j["d_modle"] = 3;
+  EXPECT_NE(message(j).find("unknown config key 'd_modle'"), std::string::npos) << message(j);
+  j = tracked().to_json();
+  j["track"]["patch"] = 0;
+  EXPECT_NE(message(j).find("track.patch"), std::string::npos) << message(j);
+  j = tracked().to_json();
+  j["heads"] = "four";
+  EXPECT_NE(message(j).find("'heads' has the wrong type"), std::string::npos) << message(j);
+  j = tracked().to_json();
+  j["policy"] = "hist-rise";  // an image dataset cannot feed a cloud policy
+  EXPECT_NE(message(j).find("obs"), std::string::npos) << message(j);
+  j = tracked().to_json();
+  j["num_objects"] = 0;  // a history-aware policy needs tracks
+  EXPECT_NE(message(j).find("num_objects"), std::string::npos) << message(j);
+}
+
+}  // namespace
+}  // namespace histpol::policy

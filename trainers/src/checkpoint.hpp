@@ -1,0 +1,34 @@
+// Training checkpoints: everything a resumed run needs to continue bit-identically, in one
+// safetensors file written atomically (temporary + rename), so a kill never leaves a torn one.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "libcore/nn/flat_parameters.hpp"
+
+namespace histpol::trainers {
+
+struct LossLog {
+  std::vector<float> train;                      // one per completed step
+  std::vector<std::pair<int64_t, float>> val;    // (step, loss)
+};
+
+struct CheckpointState {
+  int64_t step = 0;              // completed steps
+  int64_t adam_steps = 0;
+  int64_t ema_updates = 0;
+  std::string config;            // the resolved config JSON the run was started with
+  LossLog log;
+};
+
+// Writes parameters (as "model.<name>"), AdamW moments, the EMA shadow (if defined) and the log.
+void write_checkpoint(const std::filesystem::path& path, nn::FlatParameters& params, const ag::Tensor& exp_avg,
+                      const ag::Tensor& exp_avg_sq, const ag::Tensor* ema_shadow, const CheckpointState& state);
+
+// Restores into existing buffers of the same sizes; a mismatch (another architecture) throws.
+CheckpointState read_checkpoint(const std::filesystem::path& path, nn::FlatParameters& params, ag::Tensor& exp_avg,
+                                ag::Tensor& exp_avg_sq, ag::Tensor* ema_shadow);
+
+}  // namespace histpol::trainers

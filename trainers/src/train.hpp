@@ -1,0 +1,73 @@
+// `histpol train`: fits a policy to a track dataset (paper Sec. IV-A; RISE's recipe scaled to
+// two CPU cores). AdamW with a cosine schedule and linear warm-up, gradient clipping by global
+// norm, an EMA of the weights for the diffusion heads, a validation loss, atomic checkpoints,
+// and a resume that continues bit-identically: every step's randomness (batch, random drop,
+// augmentation, dropout, diffusion noise) is seeded from (seed, step) alone.
+//
+// RUN/config.json           the resolved policy and training config, and the dataset it used
+// RUN/checkpoint.safetensors weights, AdamW moments, EMA, loss log (written every N steps)
+// RUN/model.safetensors     the final weights (the EMA for diffusion heads), PyTorch names
+// RUN/loss_curve.png        training and validation loss
+// RUN/losses.csv            step, train loss, validation loss (empty between validations)
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "libcore/policy/policy_config.hpp"
+
+namespace histpol::trainers {
+
+struct TrainConfig {
+  int64_t steps = 2000;
+  int batch_size = 32;
+  double lr = 3e-4;
+  double min_lr = 3e-6;
+  double beta1 = 0.95, beta2 = 0.999;  // RISE
+  double weight_decay = 1e-4;
+  int64_t warmup_steps = 100;
+  double clip_grad_norm = 1.0;
+  double ema_decay = 0.999;            // diffusion heads only (with diffusion policy's warm-up)
+  int64_t val_every = 200;
+  int val_batches = 4;
+  int64_t checkpoint_every = 200;
+  uint64_t seed = 233;
+  int threads = 2;
+  bool random_drop = true;             // the paper's async-lag augmentation (Sec. III-D)
+  bool se3_augment = false;            // cloud policies: rotation about z and xy shift
+
+  nlohmann::json to_json() const;
+  static TrainConfig from_json(const nlohmann::json& j, const std::string& where = "");
+};
+
+struct TrainOptions {
+  std::filesystem::path dataset;
+  std::filesystem::path out;
+  std::string policy = "hist-act";
+  // Optional JSON file: {"policy": {PolicyConfig keys}, "train": {TrainConfig keys}}.
+  std::filesystem::path config_file;
+  TrainConfig train;                   // the defaults the config file's "train" section patches
+  nlohmann::json policy_overrides;     // merged last (command-line flags win over the file)
+  nlohmann::json train_overrides;      // likewise for TrainConfig keys
+  bool resume = false;
+  bool progress = true;
+  // Stops after this many steps of this invocation (0: run to the end); lets tests interrupt.
+  int64_t stop_after = 0;
+};
+
+struct TrainSummary {
+  int64_t steps = 0;                   // completed optimizer steps
+  int64_t resumed_from = 0;
+  double train_loss = 0;               // mean over the last 50 steps
+  double val_loss = -1;                // last validation loss (-1: no validation split)
+  double seconds = 0;
+  double steps_per_s = 0;
+  int64_t parameters = 0;
+  policy::PolicyConfig config;
+};
+
+TrainSummary run_training(const TrainOptions& options);
+
+}  // namespace histpol::trainers
