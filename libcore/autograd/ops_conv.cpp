@@ -1,8 +1,14 @@
 // Convolution and pooling. conv2d lowers the whole batch to one im2col matrix with one row per
 // output pixel, so forward and both weight/input gradients are each a single large GEMM rather
 // than N small ones. conv1d and max_pool1d are the 2-d kernels with a height of 1.
+#include <algorithm>
 #include <limits>
+#include <type_traits>
 #include <vector>
+
+#if defined(__SSE__)
+#include <immintrin.h>
+#endif
 
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
@@ -31,26 +37,62 @@ Geometry make_geometry(const Shape& x, int64_t kh, int64_t kw, int64_t sh, int64
 // C contiguous values, instead of KW-long runs scattered over C planes. Column order is
 // therefore (kh, kw, c), and the weight is permuted to [O, KH, KW, C] to match.
 
-// x [N, C, H, W] -> [N, H, W, C] (inverse = false), or back (inverse = true).
+// dst[c, r] = src[r, c] (+ add[c]) for an R x C row-major block, in 32 x 32 tiles so both
+// sides move whole cache lines; float tiles go 4 x 4 through SSE registers.
 template <class T>
-void to_channels_last(const Geometry& g, const T* src, T* dst, bool inverse) {
-  const int64_t HW = g.H * g.W;
-  parallel_for(g.N * g.H, 1, [&](int64_t b, int64_t e) {
-    for (int64_t r = b; r < e; ++r) {
-      const int64_t n = r / g.H, h = r % g.H;
-      for (int64_t w = 0; w < g.W; ++w) {
-        for (int64_t c = 0; c < g.C; ++c) {
-          const int64_t nchw = (n * g.C + c) * HW + h * g.W + w;
-          const int64_t nhwc = ((n * g.H + h) * g.W + w) * g.C + c;
-          if (inverse) {
-            dst[nchw] = src[nhwc];
-          } else {
-            dst[nhwc] = src[nchw];
+void transpose_tiles(const T* src, int64_t R, int64_t C, T* dst, const T* add) {
+  constexpr int64_t kTile = 32;
+  for (int64_t r0 = 0; r0 < R; r0 += kTile) {
+    const int64_t r1 = std::min(R, r0 + kTile);
+    for (int64_t c0 = 0; c0 < C; c0 += kTile) {
+      const int64_t c1 = std::min(C, c0 + kTile);
+      int64_t c = c0;
+#if defined(__SSE__)
+      if constexpr (std::is_same_v<T, float>) {
+        const int64_t r4 = r0 + (r1 - r0) / 4 * 4;
+        for (; c + 4 <= c1; c += 4) {
+          const __m128 a = add ? _mm_loadu_ps(add + c) : _mm_setzero_ps();
+          int64_t r = r0;
+          for (; r < r4; r += 4) {
+            __m128 x0 = _mm_loadu_ps(src + r * C + c), x1 = _mm_loadu_ps(src + (r + 1) * C + c);
+            __m128 x2 = _mm_loadu_ps(src + (r + 2) * C + c), x3 = _mm_loadu_ps(src + (r + 3) * C + c);
+            _MM_TRANSPOSE4_PS(x0, x1, x2, x3);  // x_i = column c + i, rows r .. r + 3
+            _mm_storeu_ps(dst + c * R + r, _mm_add_ps(x0, _mm_shuffle_ps(a, a, 0x00)));
+            _mm_storeu_ps(dst + (c + 1) * R + r, _mm_add_ps(x1, _mm_shuffle_ps(a, a, 0x55)));
+            _mm_storeu_ps(dst + (c + 2) * R + r, _mm_add_ps(x2, _mm_shuffle_ps(a, a, 0xAA)));
+            _mm_storeu_ps(dst + (c + 3) * R + r, _mm_add_ps(x3, _mm_shuffle_ps(a, a, 0xFF)));
+          }
+          for (; r < r1; ++r) {
+            for (int64_t i = 0; i < 4; ++i) dst[(c + i) * R + r] = src[r * C + c + i] + (add ? add[c + i] : 0.f);
           }
         }
       }
+#endif
+      for (; c < c1; ++c) {
+        const T a = add ? add[c] : T(0);
+        T* d = dst + c * R;
+        for (int64_t r = r0; r < r1; ++r) d[r] = src[r * C + c] + a;
+      }
     }
+  }
+}
+
+// [N, A, B] -> [N, B, A] per sample (+ add[b]), spread over samples.
+template <class T>
+void transpose_samples(int64_t N, int64_t A, int64_t B, const T* src, T* dst, const T* add = nullptr) {
+  parallel_for(N, 1, [&](int64_t b, int64_t e) {
+    for (int64_t n = b; n < e; ++n) transpose_tiles(src + n * A * B, A, B, dst + n * A * B, add);
   });
+}
+
+// x [N, C, H, W] -> [N, H, W, C] (inverse = false), or back (inverse = true).
+template <class T>
+void to_channels_last(const Geometry& g, const T* src, T* dst, bool inverse) {
+  if (inverse) {
+    transpose_samples(g.N, g.H * g.W, g.C, src, dst);
+  } else {
+    transpose_samples(g.N, g.C, g.H * g.W, src, dst);
+  }
 }
 
 // col[(n, oh, ow), (kh, kw, c)] = x_nhwc[n, oh*s - p + kh, ow*s - p + kw, c] (0 outside).
@@ -128,23 +170,15 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
     for (int64_t o = 0; o < O; ++o)
       for (int64_t c = 0; c < g.C; ++c)
         for (int64_t t = 0; t < KK; ++t) pwp[(o * KK + t) * g.C + c] = pw0[(o * g.C + c) * KK + t];
-    // out_t [O, N*P] = W [O, ckk] x col^T: Eigen then runs with the long pixel axis as its
-    // row dimension (its micro-kernel is 48 rows tall; O rarely is a multiple of 48), and every
-    // (n, o) plane of the NCHW output is one contiguous run of out_t.
-    Tensor out_t = Tensor::empty({O, g.N * P}, x.dtype());
-    gemm<T>(false, true, O, g.N * P, ckk, pwp, col.data<T>(), out_t.data<T>(), false);
+    // out_nhwc [N*P, O] = col W^T: the long pixel axis is the GEMM's row axis and O (a multiple
+    // of 32 in practice) its column axis, which fills the kernel's 12 x 32 tiles exactly; W is
+    // the small, transposed operand. One tiled transpose per sample (adding the bias) gives the
+    // NCHW output.
+    Tensor out_nhwc = Tensor::empty({g.N * P, O}, x.dtype());
+    gemm<T>(false, true, g.N * P, O, ckk, col.data<T>(), pwp, out_nhwc.data<T>(), false);
     Tensor out = Tensor::empty({g.N, O, g.OH, g.OW}, x.dtype());
-    const T* pt = out_t.data<T>();
-    const T* pb = has_bias ? bias.data().data<T>() : nullptr;
-    T* po = out.data<T>();
-    parallel_for(g.N * O, 1, [&](int64_t b, int64_t e) {
-      for (int64_t no = b; no < e; ++no) {
-        const int64_t n = no / O, o = no % O;
-        const T add = pb ? pb[o] : T(0);
-        const T* src = pt + o * g.N * P + n * P;
-        for (int64_t p = 0; p < P; ++p) po[no * P + p] = src[p] + add;
-      }
-    });
+    transpose_samples(g.N, P, O, out_nhwc.data<T>(), out.data<T>(),
+                      has_bias ? bias.data().data<T>() : nullptr);
     Tensor keep_col = weight.requires_grad() ? col : Tensor();
     Tensor keep_w = x.requires_grad() ? w_perm : Tensor();
     const Var& b_or_x = has_bias ? bias : x;
