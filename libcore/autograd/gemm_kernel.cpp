@@ -2,8 +2,8 @@
 // each NC-wide column block and KC-deep k block, B is packed into NR-wide panels (one panel
 // stays in L1 while it is used); for each MC-tall row block, A is packed into MR-tall panels
 // (the block stays in L2); the micro-kernel then multiplies one A panel by one B panel into a
-// 12 x 32 tile of C held in 24 zmm registers. Panels are zero-padded, so the kernel never
-// branches on edges; edge tiles go through a small buffer.
+// 12 x 32 tile of C held in 24 zmm registers. Edge tiles run a kernel instantiated for fewer
+// rows and store through column masks, so no padding is computed.
 #include "libcore/autograd/gemm_kernel.hpp"
 
 #include <algorithm>
@@ -23,16 +23,19 @@ namespace {
 
 constexpr int64_t kMR = 12, kNR = 32, kKC = kSgemmKBlock, kMC = 144, kNC = 3072;
 
-// c[i, 0:32] (+)= sum_p a[p * 12 + i] * b[p * 32 + 0:32], i < 12.
+// c[i, j] (+)= sum_p a[p * 12 + i] * b[p * 32 + j] for i < M and the columns j < 32 whose bits
+// are set in (mask1 << 16 | mask0). M < 12 serves the bottom edge without computing padding
+// rows; the masks serve the right edge. Every element is summed in the same order either way.
+template <int M>
 inline void micro_kernel(int64_t kc, const float* __restrict a, const float* __restrict b,
-                         float* c, int64_t ldc, bool add) {
-  __m512 r[kMR][2];
+                         float* c, int64_t ldc, bool add, __mmask16 mask0, __mmask16 mask1) {
+  __m512 r[M][2];
 #pragma GCC unroll 12
-  for (int i = 0; i < kMR; ++i) r[i][0] = r[i][1] = _mm512_setzero_ps();
+  for (int i = 0; i < M; ++i) r[i][0] = r[i][1] = _mm512_setzero_ps();
   for (int64_t p = 0; p < kc; ++p) {
     const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
 #pragma GCC unroll 12
-    for (int i = 0; i < kMR; ++i) {
+    for (int i = 0; i < M; ++i) {
       const __m512 av = _mm512_set1_ps(a[i]);
       r[i][0] = _mm512_fmadd_ps(av, b0, r[i][0]);
       r[i][1] = _mm512_fmadd_ps(av, b1, r[i][1]);
@@ -40,20 +43,39 @@ inline void micro_kernel(int64_t kc, const float* __restrict a, const float* __r
     a += kMR;
     b += kNR;
   }
+  const bool full = mask0 == 0xFFFF && mask1 == 0xFFFF;
 #pragma GCC unroll 12
-  for (int i = 0; i < kMR; ++i) {
+  for (int i = 0; i < M; ++i) {
     float* ci = c + i * ldc;
-    if (add) {
-      r[i][0] = _mm512_add_ps(_mm512_loadu_ps(ci), r[i][0]);
-      r[i][1] = _mm512_add_ps(_mm512_loadu_ps(ci + 16), r[i][1]);
+    if (full) {
+      if (add) {
+        r[i][0] = _mm512_add_ps(_mm512_loadu_ps(ci), r[i][0]);
+        r[i][1] = _mm512_add_ps(_mm512_loadu_ps(ci + 16), r[i][1]);
+      }
+      _mm512_storeu_ps(ci, r[i][0]);
+      _mm512_storeu_ps(ci + 16, r[i][1]);
+      continue;
     }
-    _mm512_storeu_ps(ci, r[i][0]);
-    _mm512_storeu_ps(ci + 16, r[i][1]);
+    if (add) {
+      r[i][0] = _mm512_add_ps(_mm512_maskz_loadu_ps(mask0, ci), r[i][0]);
+      r[i][1] = _mm512_add_ps(_mm512_maskz_loadu_ps(mask1, ci + 16), r[i][1]);
+    }
+    _mm512_mask_storeu_ps(ci, mask0, r[i][0]);
+    _mm512_mask_storeu_ps(ci + 16, mask1, r[i][1]);
   }
 }
 
+using Kernel = void (*)(int64_t, const float*, const float*, float*, int64_t, bool, __mmask16,
+                        __mmask16);
+constexpr Kernel kKernels[kMR + 1] = {nullptr,          micro_kernel<1>,  micro_kernel<2>,
+                                      micro_kernel<3>,  micro_kernel<4>,  micro_kernel<5>,
+                                      micro_kernel<6>,  micro_kernel<7>,  micro_kernel<8>,
+                                      micro_kernel<9>,  micro_kernel<10>, micro_kernel<11>,
+                                      micro_kernel<12>};
+
 // Rows [i0, i0 + mc) and k range [p0, p0 + kc) of op(A) into MR-tall panels: panel r holds
-// dst[r * MR * kc + p * MR + i] = op(A)[i0 + r * MR + i, p0 + p].
+// dst[r * MR * kc + p * MR + i] = op(A)[i0 + r * MR + i, p0 + p]; a short last panel leaves its
+// missing rows unwritten (its kernel does not read them).
 void pack_a(bool trans_a, const float* a, int64_t lda, int64_t i0, int64_t mc, int64_t p0,
             int64_t kc, float* dst) {
   for (int64_t ir = 0; ir < mc; ir += kMR) {
@@ -62,18 +84,12 @@ void pack_a(bool trans_a, const float* a, int64_t lda, int64_t i0, int64_t mc, i
     if (trans_a) {  // A stored k x m: each k step is a contiguous run of rows
       for (int64_t p = 0; p < kc; ++p) {
         const float* src = a + (p0 + p) * lda + i0 + ir;
-        int64_t i = 0;
-        for (; i < mr; ++i) d[p * kMR + i] = src[i];
-        for (; i < kMR; ++i) d[p * kMR + i] = 0.f;
+        for (int64_t i = 0; i < mr; ++i) d[p * kMR + i] = src[i];
       }
     } else {
-      for (int64_t i = 0; i < kMR; ++i) {
-        if (i < mr) {
-          const float* src = a + (i0 + ir + i) * lda + p0;
-          for (int64_t p = 0; p < kc; ++p) d[p * kMR + i] = src[p];
-        } else {
-          for (int64_t p = 0; p < kc; ++p) d[p * kMR + i] = 0.f;
-        }
+      for (int64_t i = 0; i < mr; ++i) {  // rows past mr are never read
+        const float* src = a + (i0 + ir + i) * lda + p0;
+        for (int64_t p = 0; p < kc; ++p) d[p * kMR + i] = src[p];
       }
     }
   }
@@ -140,7 +156,6 @@ void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const fl
     return;
   }
   thread_local Buffers buf;
-  alignas(64) float edge[kMR * kNR];
   for (int64_t jc = 0; jc < n; jc += kNC) {
     const int64_t nc = std::min(kNC, n - jc);
     for (int64_t pc = 0; pc < k; pc += kKC) {
@@ -152,19 +167,12 @@ void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const fl
         pack_a(trans_a, a, lda, ic, mc, pc, kc, buf.a);
         for (int64_t jr = 0; jr < nc; jr += kNR) {
           const int64_t nr = std::min(kNR, nc - jr);
+          const uint32_t cols = nr == kNR ? 0xFFFFFFFFu : (1u << nr) - 1;
+          const auto mask0 = static_cast<__mmask16>(cols), mask1 = static_cast<__mmask16>(cols >> 16);
           for (int64_t ir = 0; ir < mc; ir += kMR) {
             const int64_t mr = std::min(kMR, mc - ir);
-            float* tile = c + (ic + ir) * ldc + jc + jr;
-            if (mr == kMR && nr == kNR) {
-              micro_kernel(kc, buf.a + ir * kc, buf.b + jr * kc, tile, ldc, add);
-              continue;
-            }
-            micro_kernel(kc, buf.a + ir * kc, buf.b + jr * kc, edge, kNR, false);
-            for (int64_t i = 0; i < mr; ++i) {
-              float* row = tile + i * ldc;
-              const float* e = edge + i * kNR;
-              for (int64_t j = 0; j < nr; ++j) row[j] = add ? row[j] + e[j] : e[j];
-            }
+            kKernels[mr](kc, buf.a + ir * kc, buf.b + jr * kc, c + (ic + ir) * ldc + jc + jr, ldc,
+                         add, mask0, mask1);
           }
         }
       }
