@@ -73,6 +73,32 @@ constexpr Kernel kKernels[kMR + 1] = {nullptr,          micro_kernel<1>,  micro_
                                       micro_kernel<9>,  micro_kernel<10>, micro_kernel<11>,
                                       micro_kernel<12>};
 
+// d[p * width + r] = src[r * ld + p] for r < rows, p < kc: the transposing copy both packers
+// need when the operand's k axis is its contiguous one. 4 x 4 blocks go through SSE registers.
+void transpose_pack(const float* src, int64_t ld, int64_t rows, int64_t kc, float* d,
+                    int64_t width) {
+  const int64_t r4 = rows / 4 * 4, p4 = kc / 4 * 4;
+  for (int64_t r = 0; r < r4; r += 4) {
+    const float* s0 = src + r * ld;
+    int64_t p = 0;
+    for (; p < p4; p += 4) {
+      __m128 x0 = _mm_loadu_ps(s0 + p), x1 = _mm_loadu_ps(s0 + ld + p);
+      __m128 x2 = _mm_loadu_ps(s0 + 2 * ld + p), x3 = _mm_loadu_ps(s0 + 3 * ld + p);
+      _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
+      _mm_storeu_ps(d + p * width + r, x0);
+      _mm_storeu_ps(d + (p + 1) * width + r, x1);
+      _mm_storeu_ps(d + (p + 2) * width + r, x2);
+      _mm_storeu_ps(d + (p + 3) * width + r, x3);
+    }
+    for (; p < kc; ++p) {
+      for (int64_t q = 0; q < 4; ++q) d[p * width + r + q] = s0[q * ld + p];
+    }
+  }
+  for (int64_t r = r4; r < rows; ++r) {
+    for (int64_t p = 0; p < kc; ++p) d[p * width + r] = src[r * ld + p];
+  }
+}
+
 // Rows [i0, i0 + mc) and k range [p0, p0 + kc) of op(A) into MR-tall panels: panel r holds
 // dst[r * MR * kc + p * MR + i] = op(A)[i0 + r * MR + i, p0 + p]; a short last panel leaves its
 // missing rows unwritten (its kernel does not read them).
@@ -87,10 +113,7 @@ void pack_a(bool trans_a, const float* a, int64_t lda, int64_t i0, int64_t mc, i
         for (int64_t i = 0; i < mr; ++i) d[p * kMR + i] = src[i];
       }
     } else {
-      for (int64_t i = 0; i < mr; ++i) {  // rows past mr are never read
-        const float* src = a + (i0 + ir + i) * lda + p0;
-        for (int64_t p = 0; p < kc; ++p) d[p * kMR + i] = src[p];
-      }
+      transpose_pack(a + (i0 + ir) * lda + p0, lda, mr, kc, d, kMR);  // rows past mr unread
     }
   }
 }
@@ -113,17 +136,10 @@ void pack_b(bool trans_b, const float* b, int64_t ldb, int64_t p0, int64_t kc, i
         for (; j < nr; ++j) d[p * kNR + j] = src[j];
         for (; j < kNR; ++j) d[p * kNR + j] = 0.f;
       }
-    } else {  // B stored n x k: a transposing copy, 8 k steps at a time
-      for (int64_t p = 0; p < kc; p += 8) {
-        const int64_t pl = std::min<int64_t>(8, kc - p);
-        for (int64_t j = 0; j < kNR; ++j) {
-          if (j < nr) {
-            const float* src = b + (j0 + jr + j) * ldb + p0 + p;
-            for (int64_t q = 0; q < pl; ++q) d[(p + q) * kNR + j] = src[q];
-          } else {
-            for (int64_t q = 0; q < pl; ++q) d[(p + q) * kNR + j] = 0.f;
-          }
-        }
+    } else {  // B stored n x k: a transposing copy; padding columns are zeroed
+      transpose_pack(b + (j0 + jr) * ldb + p0, ldb, nr, kc, d, kNR);
+      if (nr < kNR) {
+        for (int64_t p = 0; p < kc; ++p) std::fill(d + p * kNR + nr, d + (p + 1) * kNR, 0.f);
       }
     }
   }
