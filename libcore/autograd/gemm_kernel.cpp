@@ -26,9 +26,15 @@ constexpr int64_t kMR = 12, kNR = 32, kKC = kSgemmKBlock, kMC = 144, kNC = 3072;
 // c[i, j] (+)= sum_p a[p * 12 + i] * b[p * 32 + j] for i < M and the columns j < 32 whose bits
 // are set in (mask1 << 16 | mask0). M < 12 serves the bottom edge without computing padding
 // rows; the masks serve the right edge. Every element is summed in the same order either way.
-template <int M>
-inline void micro_kernel(int64_t kc, const float* __restrict a, const float* __restrict b,
-                         float* c, int64_t ldc, bool add, __mmask16 mask0, __mmask16 mask1) {
+//
+// A is a packed panel (kPacked: element (i, p) at a[p * 12 + i]) or read in place from the
+// operand (element (i, p) at a[i * rs + p * ks]), which skips packing when n is small and a
+// packed panel would be used only once or twice.
+template <int M, bool kPacked>
+inline void micro_kernel(int64_t kc, const float* __restrict a, int64_t rs_in, int64_t ks_in,
+                         const float* __restrict b, float* c, int64_t ldc, bool add,
+                         __mmask16 mask0, __mmask16 mask1) {
+  const int64_t rs = kPacked ? 1 : rs_in, ks = kPacked ? kMR : ks_in;
   __m512 r[M][2];
 #pragma GCC unroll 12
   for (int i = 0; i < M; ++i) r[i][0] = r[i][1] = _mm512_setzero_ps();
@@ -36,11 +42,11 @@ inline void micro_kernel(int64_t kc, const float* __restrict a, const float* __r
     const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
 #pragma GCC unroll 12
     for (int i = 0; i < M; ++i) {
-      const __m512 av = _mm512_set1_ps(a[i]);
+      const __m512 av = _mm512_set1_ps(a[i * rs]);
       r[i][0] = _mm512_fmadd_ps(av, b0, r[i][0]);
       r[i][1] = _mm512_fmadd_ps(av, b1, r[i][1]);
     }
-    a += kMR;
+    a += ks;
     b += kNR;
   }
   const bool full = mask0 == 0xFFFF && mask1 == 0xFFFF;
@@ -65,13 +71,18 @@ inline void micro_kernel(int64_t kc, const float* __restrict a, const float* __r
   }
 }
 
-using Kernel = void (*)(int64_t, const float*, const float*, float*, int64_t, bool, __mmask16,
-                        __mmask16);
-constexpr Kernel kKernels[kMR + 1] = {nullptr,          micro_kernel<1>,  micro_kernel<2>,
-                                      micro_kernel<3>,  micro_kernel<4>,  micro_kernel<5>,
-                                      micro_kernel<6>,  micro_kernel<7>,  micro_kernel<8>,
-                                      micro_kernel<9>,  micro_kernel<10>, micro_kernel<11>,
-                                      micro_kernel<12>};
+using Kernel = void (*)(int64_t, const float*, int64_t, int64_t, const float*, float*, int64_t,
+                        bool, __mmask16, __mmask16);
+template <bool kPacked>
+constexpr Kernel kKernels[kMR + 1] = {
+    nullptr,
+    micro_kernel<1, kPacked>,  micro_kernel<2, kPacked>,  micro_kernel<3, kPacked>,
+    micro_kernel<4, kPacked>,  micro_kernel<5, kPacked>,  micro_kernel<6, kPacked>,
+    micro_kernel<7, kPacked>,  micro_kernel<8, kPacked>,  micro_kernel<9, kPacked>,
+    micro_kernel<10, kPacked>, micro_kernel<11, kPacked>, micro_kernel<12, kPacked>};
+
+// Below this many columns, A is read in place instead of packed.
+constexpr int64_t kDirectAMaxN = 96;
 
 // d[p * width + r] = src[r * ld + p] for r < rows, p < kc: the transposing copy both packers
 // need when the operand's k axis is its contiguous one. 4 x 4 blocks go through SSE registers.
@@ -172,6 +183,7 @@ void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const fl
     return;
   }
   thread_local Buffers buf;
+  const bool direct_a = n <= kDirectAMaxN;
   for (int64_t jc = 0; jc < n; jc += kNC) {
     const int64_t nc = std::min(kNC, n - jc);
     for (int64_t pc = 0; pc < k; pc += kKC) {
@@ -180,15 +192,23 @@ void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const fl
       const bool add = accumulate || pc > 0;
       for (int64_t ic = 0; ic < m; ic += kMC) {
         const int64_t mc = std::min(kMC, m - ic);
-        pack_a(trans_a, a, lda, ic, mc, pc, kc, buf.a);
+        if (!direct_a) pack_a(trans_a, a, lda, ic, mc, pc, kc, buf.a);
         for (int64_t jr = 0; jr < nc; jr += kNR) {
           const int64_t nr = std::min(kNR, nc - jr);
           const uint32_t cols = nr == kNR ? 0xFFFFFFFFu : (1u << nr) - 1;
           const auto mask0 = static_cast<__mmask16>(cols), mask1 = static_cast<__mmask16>(cols >> 16);
+          const float* bp = buf.b + jr * kc;
           for (int64_t ir = 0; ir < mc; ir += kMR) {
             const int64_t mr = std::min(kMR, mc - ir);
-            kKernels[mr](kc, buf.a + ir * kc, buf.b + jr * kc, c + (ic + ir) * ldc + jc + jr, ldc,
-                         add, mask0, mask1);
+            float* tile = c + (ic + ir) * ldc + jc + jr;
+            if (direct_a) {
+              const int64_t row = ic + ir;
+              const float* ap = trans_a ? a + pc * lda + row : a + row * lda + pc;
+              kKernels<false>[mr](kc, ap, trans_a ? 1 : lda, trans_a ? lda : 1, bp, tile, ldc,
+                                  add, mask0, mask1);
+            } else {
+              kKernels<true>[mr](kc, buf.a + ir * kc, 0, 0, bp, tile, ldc, add, mask0, mask1);
+            }
           }
         }
       }
