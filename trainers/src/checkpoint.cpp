@@ -53,8 +53,8 @@ void write_checkpoint(const fs::path& path, nn::FlatParameters& params, const ag
                       {"config", s.config}});
 }
 
-CheckpointState read_checkpoint(const fs::path& path, nn::FlatParameters& params, ag::Tensor& exp_avg, ag::Tensor& exp_avg_sq,
-                                ag::Tensor* ema_shadow) {
+CheckpointState read_checkpoint(const fs::path& path, const std::string& expected_config, nn::FlatParameters& params,
+                                ag::Tensor& exp_avg, ag::Tensor& exp_avg_sq, ag::Tensor* ema_shadow) {
   const safetensors::File file = safetensors::File::read(path);
   const auto& meta = file.metadata();
   auto field = [&](const std::string& key) {
@@ -69,6 +69,9 @@ CheckpointState read_checkpoint(const fs::path& path, nn::FlatParameters& params
   s.adam_steps = std::stoll(field("adam_steps"));
   s.ema_updates = std::stoll(field("ema_updates"));
   s.config = field("config");
+  if (s.config != expected_config)
+    throw Error("the run was started with a different config or dataset",
+                ErrorContext{path.string(), {}, "config", "resume with the same flags and config file, or start a new --out"});
   ag::Tensor& values = params.values();
   for (const auto& e : params.entries()) {
     ag::Tensor view = values.flat_view(e.offset, e.shape);

@@ -27,8 +27,9 @@ struct CheckpointState {
 void write_checkpoint(const std::filesystem::path& path, nn::FlatParameters& params, const ag::Tensor& exp_avg,
                       const ag::Tensor& exp_avg_sq, const ag::Tensor* ema_shadow, const CheckpointState& state);
 
-// Restores into existing buffers of the same sizes; a mismatch (another architecture) throws.
-CheckpointState read_checkpoint(const std::filesystem::path& path, nn::FlatParameters& params, ag::Tensor& exp_avg,
-                                ag::Tensor& exp_avg_sq, ag::Tensor* ema_shadow);
+// Restores into existing buffers of the same sizes. A checkpoint made with another config than
+// `expected_config` (the resolved config of the resuming run) is refused before anything is read.
+CheckpointState read_checkpoint(const std::filesystem::path& path, const std::string& expected_config, nn::FlatParameters& params,
+                                ag::Tensor& exp_avg, ag::Tensor& exp_avg_sq, ag::Tensor* ema_shadow);
 
 }  // namespace histpol::trainers

@@ -137,8 +137,8 @@ nlohmann::json resolve_config(const TrainOptions& o, const dataset::TrackDataset
     }
   }
   pj["policy"] = o.policy;  // the --policy flag wins over the file
-  pj.merge_patch(o.policy_overrides);
-  if (!o.train_overrides.is_null()) {
+  if (o.policy_overrides.is_object()) pj.merge_patch(o.policy_overrides);
+  if (o.train_overrides.is_object()) {
     nlohmann::json tj = train.to_json();
     tj.merge_patch(o.train_overrides);
     train = TrainConfig::from_json(tj, "command line");
@@ -222,10 +222,8 @@ TrainSummary run_training(const TrainOptions& o) {
   CheckpointState state;
   state.config = resolved_text;
   if (o.resume) {
-    const CheckpointState saved = read_checkpoint(checkpoint, flat, adam.exp_avg(), adam.exp_avg_sq(), ema ? &ema->shadow() : nullptr);
-    if (saved.config != resolved_text)
-      throw Error("the run was started with a different config or dataset",
-                  ErrorContext{(o.out / "config.json").string(), {}, {}, "resume with the same flags and config file, or start a new --out"});
+    const CheckpointState saved =
+        read_checkpoint(checkpoint, resolved_text, flat, adam.exp_avg(), adam.exp_avg_sq(), ema ? &ema->shadow() : nullptr);
     state = saved;
     adam.set_steps(saved.adam_steps);
     if (ema) ema->set_updates(saved.ema_updates);

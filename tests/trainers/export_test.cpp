@@ -1,0 +1,144 @@
+// histpol export: a bundle loads bit-identically, and a mismatched, truncated or corrupt one is
+// refused with an error that says what is wrong.
+#include "libcore/policy/bundle.hpp"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "formats/safetensors/safetensors.hpp"
+#include "libcore/base/atomic_file.hpp"
+#include "libcore/base/error.hpp"
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/nn/state_dict.hpp"
+#include "tests/trainers/train_fixture.hpp"
+#include "trainers/src/train.hpp"
+
+namespace histpol::policy {
+namespace {
+namespace fs = std::filesystem;
+
+struct Exported {
+  fs::path run, bundle;
+};
+
+const Exported& exported() {
+  static const Exported e = [] {
+    trainers::TrainOptions o;
+    o.dataset = test::tiny_dataset();
+    o.out = test::scratch_dir("export_run");
+    o.policy = "hist-act";
+    o.progress = false;
+    o.policy_overrides = test::tiny_policy();
+    o.train.steps = 12;
+    o.train.batch_size = 4;
+    o.train.threads = 1;
+    trainers::run_training(o);
+    Exported out{o.out, test::scratch_dir("export_bundle")};
+    export_bundle({o.out, out.bundle});
+    return out;
+  }();
+  return e;
+}
+
+std::string load_error(const fs::path& bundle) {
+  try {
+    load_bundle(bundle);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+fs::path copy_bundle(const std::string& name) {
+  const fs::path dir = test::scratch_dir(name);
+  fs::copy(exported().bundle, dir, fs::copy_options::recursive);
+  return dir;
+}
+
+TEST(Export, LoadIsBitIdentical) {
+  const Bundle b = load_bundle(exported().bundle);
+  // Same tensors as the run's final weights...
+  const auto run = safetensors::File::read(exported().run / "model.safetensors");
+  const auto bundle = safetensors::File::read(exported().bundle / "model.safetensors");
+  ASSERT_EQ(run.tensors().size(), bundle.tensors().size());
+  for (const auto& t : run.tensors()) {
+    const auto& u = bundle.at(t.name);
+    ASSERT_EQ(t.nbytes, u.nbytes) << t.name;
+    EXPECT_EQ(std::memcmp(t.data, u.data, t.nbytes), 0) << t.name;
+  }
+  // ... and the same predictions as a model built from the run.
+  std::unique_ptr<Policy> model = make_policy(b.config);
+  nn::load_safetensors(*model, exported().run / "model.safetensors");
+  model->eval();
+  const auto ds = dataset::TrackDataset::open(test::tiny_dataset());
+  std::mt19937_64 rng(0);
+  const Batch batch = collate({ds.sample(dataset::Split::kVal, 0, rng)}, b.config, false);
+  EXPECT_EQ(b.model->predict(batch, 0).to_vector(), model->predict(batch, 0).to_vector());
+  // What the runtime needs is all there.
+  EXPECT_EQ(b.config.policy, "hist-act");
+  EXPECT_NEAR(b.control_hz, 10.0, 1e-9);
+  EXPECT_EQ(b.objects, std::vector<std::string>{"end_effector"});
+  EXPECT_EQ(b.camera.serial, "750612070851");
+  EXPECT_TRUE((b.workspace_min.array() < b.workspace_max.array()).all());
+  EXPECT_EQ(b.tracker.kind, perception::TrackerKind::kEndEffector);
+}
+
+TEST(Export, CorruptWeightsAreRefused) {
+  const fs::path flipped = copy_bundle("flipped");
+  {
+    std::fstream f(flipped / "model.safetensors", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(-100, std::ios::end);
+    f.put('\x7f');
+  }
+  EXPECT_NE(load_error(flipped).find("CRC-32"), std::string::npos) << load_error(flipped);
+  const fs::path truncated = copy_bundle("truncated");
+  fs::resize_file(truncated / "model.safetensors", fs::file_size(truncated / "model.safetensors") - 16);
+  EXPECT_NE(load_error(truncated).find("truncated"), std::string::npos) << load_error(truncated);
+  const fs::path missing = copy_bundle("missing");
+  fs::remove(missing / "model.safetensors");
+  EXPECT_NE(load_error(missing).find("lacks its weights"), std::string::npos) << load_error(missing);
+}
+
+TEST(Export, MismatchedManifestsAreRefused) {
+  auto edit = [](const std::string& name, const std::function<void(nlohmann::json&)>& change) {
+    const fs::path dir = copy_bundle(name);
+    nlohmann::json m = nlohmann::json::parse(read_file(dir / "bundle.json"));
+    change(m);
+    write_file_atomic(dir / "bundle.json", m.dump());
+    return load_error(dir);
+  };
+  EXPECT_NE(edit("version", [](auto& m) { m["format_version"] = 2; }).find("format version 2"), std::string::npos);
+  EXPECT_NE(edit("format", [](auto& m) { m["format"] = "zip"; }).find("not a histpol policy bundle"), std::string::npos);
+  // Another architecture than the weights: the strict load names the mis-shaped tensor.
+  const std::string arch = edit("arch", [](auto& m) { m["policy"]["d_model"] = 32; });
+  EXPECT_NE(arch.find("but the file has"), std::string::npos) << arch;
+  EXPECT_NE(edit("camera", [](auto& m) { m["camera"]["K"] = {1, 2}; }).find("camera.K"), std::string::npos);
+  EXPECT_NE(edit("objects", [](auto& m) { m["tracker"]["objects"] = {"a", "b"}; }).find("track shape"), std::string::npos);
+  EXPECT_NE(edit("nokey", [](auto& m) { m.erase("camera"); }).find("malformed bundle manifest"), std::string::npos);
+  const fs::path garbage = copy_bundle("garbage");
+  write_file_atomic(garbage / "bundle.json", std::string("{\"format\": "));
+  EXPECT_NE(load_error(garbage).find("invalid JSON"), std::string::npos);
+}
+
+TEST(Export, UnfinishedRunsCannotBeExported) {
+  trainers::TrainOptions o;
+  o.dataset = test::tiny_dataset();
+  o.out = test::scratch_dir("unfinished");
+  o.progress = false;
+  o.policy_overrides = test::tiny_policy();
+  o.train.steps = 20;
+  o.train.batch_size = 2;
+  o.train.checkpoint_every = 5;
+  o.stop_after = 5;
+  trainers::run_training(o);
+  try {
+    export_bundle({o.out, test::scratch_dir("unfinished_bundle")});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not finished"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace histpol::policy

@@ -1,0 +1,60 @@
+// The tiny dataset behind the trainer tests.
+#include "tests/trainers/train_fixture.hpp"
+
+#include <unistd.h>
+
+#include "formats/ingest/ingest.hpp"
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/perception/track_stage.hpp"
+#include "tests/formats/ingest/rise_fixture.hpp"
+
+namespace histpol::test {
+namespace fs = std::filesystem;
+
+const fs::path& tiny_dataset() {
+  static const fs::path dir = [] {
+    const fs::path root = fs::temp_directory_path() / ("histpol_trainers_" + std::to_string(::getpid()));
+    fs::remove_all(root);
+    RiseFixture fx;
+    fx.frames = 30;
+    fx.write_calibration(root / "src");
+    for (const char* name : {"ep_a", "ep_b", "ep_c"}) fx.write_episode(root / "src", name, fx.timestamp(6));
+    ingest::IngestOptions io;
+    io.source = root / "src";
+    io.out = root / "store";
+    io.progress = false;
+    ingest::run_ingest(io);
+    perception::TrackStageOptions to;
+    to.store = root / "store";
+    to.tracker.kind = perception::TrackerKind::kEndEffector;
+    to.variant = "ee";
+    to.progress = false;
+    perception::run_track_stage(to);
+    dataset::DatasetOptions d;
+    d.store = root / "store";
+    d.out = root / "ds";
+    d.tracks = "ee";
+    d.horizon = 4;
+    d.drop_max = 3;
+    d.val_frac = 0.34;
+    d.image_width = 32;
+    d.image_height = 24;
+    d.progress = false;
+    dataset::build_dataset(d);
+    return root / "ds";
+  }();
+  return dir;
+}
+
+fs::path scratch_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("histpol_trainers_" + std::to_string(::getpid()) + "_" + name);
+  fs::remove_all(dir);
+  return dir;
+}
+
+nlohmann::json tiny_policy() {
+  return {{"d_model", 16}, {"heads", 2}, {"encoder_layers", 1}, {"decoder_layers", 1}, {"ffn", 32}, {"dropout", 0.1},
+          {"cnn_channels", {8, 16}}, {"track", {{"dim", 8}, {"heads", 2}, {"ffn", 16}}}};
+}
+
+}  // namespace histpol::test

@@ -1,0 +1,18 @@
+// A small tracked dataset (three 30-frame RISE-layout episodes, end-effector tracks) and a tiny
+// policy config, for training, resume and export tests.
+#pragma once
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+namespace histpol::test {
+
+// Built once per test binary under a temporary directory; returns the dataset directory.
+const std::filesystem::path& tiny_dataset();
+// A per-test scratch directory (removed first).
+std::filesystem::path scratch_dir(const std::string& name);
+// Policy overrides that make a model train in milliseconds per step.
+nlohmann::json tiny_policy();
+
+}  // namespace histpol::test

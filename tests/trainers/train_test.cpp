@@ -1,0 +1,118 @@
+// histpol train: a small policy overfits a few episodes, --resume after an interruption is
+// bit-identical to an uninterrupted run, and the run directory holds what it promises.
+#include "trainers/src/train.hpp"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "libcore/base/atomic_file.hpp"
+#include "libcore/base/error.hpp"
+#include "tests/trainers/train_fixture.hpp"
+
+namespace histpol::trainers {
+namespace {
+namespace fs = std::filesystem;
+
+TrainOptions tiny_run(const std::string& name, const std::string& policy = "hist-act") {
+  TrainOptions o;
+  o.dataset = test::tiny_dataset();
+  o.out = test::scratch_dir(name);
+  o.policy = policy;
+  o.progress = false;
+  o.policy_overrides = test::tiny_policy();
+  o.train.batch_size = 8;
+  o.train.warmup_steps = 5;
+  o.train.val_every = 10;
+  o.train.checkpoint_every = 10;
+  o.train.threads = 1;
+  return o;
+}
+
+TEST(Train, SmallPolicyOverfitsAFewEpisodes) {
+  TrainOptions o = tiny_run("overfit");
+  o.policy_overrides["dropout"] = 0.0;
+  o.train.steps = 400;
+  o.train.lr = 3e-3;
+  o.train.random_drop = false;
+  const TrainSummary s = run_training(o);
+  EXPECT_EQ(s.steps, 400);
+  // L1 on normalised actions: from ~0.5 at initialisation to a few hundredths.
+  EXPECT_LT(s.train_loss, 0.06);
+  EXPECT_GT(s.parameters, 1000);
+  for (const char* f : {"config.json", "checkpoint.safetensors", "model.safetensors", "loss_curve.png", "losses.csv"})
+    EXPECT_TRUE(fs::exists(o.out / f)) << f;
+  const cv::Mat png = cv::imread((o.out / "loss_curve.png").string());
+  EXPECT_EQ(png.cols, 800);
+  const auto config = nlohmann::json::parse(read_file(o.out / "config.json"));
+  EXPECT_EQ(config["policy"]["d_model"], 16);
+  EXPECT_EQ(config["train"]["steps"], 400);
+}
+
+TEST(Train, ResumeAfterInterruptionIsBitIdentical) {
+  TrainOptions full = tiny_run("full");
+  full.train.steps = 30;
+  run_training(full);
+
+  TrainOptions cut = tiny_run("cut");
+  cut.train.steps = 30;
+  cut.stop_after = 17;  // killed after step 17: steps 11-17 are lost, the checkpoint is at 10
+  const TrainSummary first = run_training(cut);
+  EXPECT_EQ(first.steps, 17);
+  EXPECT_FALSE(fs::exists(cut.out / "model.safetensors"));
+  cut.stop_after = 0;
+  cut.resume = true;
+  const TrainSummary second = run_training(cut);
+  EXPECT_EQ(second.resumed_from, 10);
+  EXPECT_EQ(second.steps, 30);
+  EXPECT_EQ(read_file(cut.out / "model.safetensors"), read_file(full.out / "model.safetensors"));
+  EXPECT_EQ(read_file(cut.out / "checkpoint.safetensors"), read_file(full.out / "checkpoint.safetensors"));
+  EXPECT_EQ(read_file(cut.out / "losses.csv"), read_file(full.out / "losses.csv"));
+}
+
+TEST(Train, RefusesToOverwriteOrResumeTheWrongRun) {
+  TrainOptions o = tiny_run("guard");
+  o.train.steps = 10;
+  run_training(o);
+  try {
+    run_training(o);
+    FAIL() << "a second run into the same --out must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--resume"), std::string::npos) << e.what();
+  }
+  o.resume = true;
+  o.policy_overrides["d_model"] = 32;
+  try {
+    run_training(o);
+    FAIL() << "resuming with another architecture must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("different config"), std::string::npos) << e.what();
+  }
+  TrainOptions fresh = tiny_run("noresume");
+  fresh.resume = true;
+  EXPECT_THROW(run_training(fresh), Error);
+}
+
+TEST(Train, ConfigFileErrorsNameTheKey) {
+  TrainOptions o = tiny_run("badconfig");
+  fs::create_directories(o.out);
+  const fs::path cfg = o.out / "cfg.json";
+  auto message = [&](const std::string& text) {
+    write_file_atomic(cfg, text);
+    o.config_file = cfg;
+    try {
+      run_training(o);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message(R"({"train": {"stpes": 3}})").find("stpes"), std::string::npos);
+  EXPECT_NE(message(R"({"policy": {"horizon": 99}})").find("fixed by the dataset"), std::string::npos);
+  EXPECT_NE(message(R"({"optimizer": {}})").find("optimizer"), std::string::npos);
+  EXPECT_NE(message(R"({"train": {"lr": -1}})").find("lr"), std::string::npos);
+  EXPECT_NE(message("{not json").find("invalid JSON"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace histpol::trainers
