@@ -1,4 +1,6 @@
 // `histpol sim record|view`: the built-in tabletop simulator's demonstrations and episode viewer.
+#include <malloc.h>
+
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -31,6 +33,11 @@ std::string percent(double x) {
 }
 
 int run_record(SimArgs& a) {
+  // Each PNG encode allocates and frees zlib's ~300 KB state. With glibc's default 128 KB trim
+  // threshold every free hands the memory back (madvise), and the TLB shootdowns that follow
+  // across the recording threads cost ~10 % of the CPU (docs/benchmarks.md#simulator). Keep it.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
   ProgressBar bar("sim record " + a.record.task, a.record.episodes, "episodes", progress_enabled(a.quiet));
   a.record.on_episode_done = [&bar](int) { bar.add(1); };
   const sim::RecordSummary s = sim::record(a.record);

@@ -90,6 +90,9 @@ class SimEnv {
   PointState point_state(int object, const Vec3& p_local);
   // The object (index) and object-frame point seen at pixel (u, v), if any.
   std::optional<std::pair<int, Vec3>> locate_pixel(int u, int v);
+  // The exact render (colour, float depth, ids) of the current frame in the global camera,
+  // without noise; rendered at most once per frame. Valid until the next observe() or step.
+  const RenderBuffers& exact_global();
 
   // An expert for this episode (seeded from the episode seed, at this environment's rate).
   Expert make_expert(ExpertOptions options = {}) {
@@ -100,7 +103,6 @@ class SimEnv {
  private:
   void dispatch(const std::vector<Event>& events);
   void finish(int frame);
-  const RenderBuffers& exact_global();
   // Frame buffers reused across observe() calls unless a caller still holds them.
   struct Slot {
     RenderBuffers exact;

@@ -78,7 +78,24 @@ void write_npy(const fs::path& path, const std::vector<int64_t>& shape, const st
   write_file_atomic(path, npy::encode(npy::dtype_of<T>(), shape, raw));
 }
 
+std::vector<std::pair<std::string, cv::Mat>> masks_from_ids(const cv::Mat& ids, const World& w) {
+  std::vector<std::pair<std::string, cv::Mat>> masks;
+  masks.reserve(static_cast<size_t>(w.num_objects()));
+  for (int i = 0; i < w.num_objects(); ++i) masks.emplace_back(w.object(i).spec.name, ids == (i + 1));
+  return masks;
+}
+
 }  // namespace
+
+std::vector<std::pair<std::string, cv::Mat>> ground_truth_masks(SimEnv& env) {
+  return masks_from_ids(env.exact_global().ids, env.world());
+}
+
+std::vector<std::pair<std::string, cv::Mat>> ground_truth_masks(const Observation& obs, const SimEnv& env) {
+  if (obs.cameras.empty() || obs.cameras[0].exact.ids.empty())
+    throw Error("observation has no global-camera render", ErrorContext{{}, obs.frame, "cameras", {}});
+  return masks_from_ids(obs.cameras[0].exact.ids, env.world());
+}
 
 void GroundTruthRecorder::add_frame(const SimEnv& env, int64_t timestamp_ms) {
   const World& w = env.world();
@@ -132,10 +149,7 @@ void GroundTruthRecorder::write(const fs::path& dir, const SimEnv& env, const nl
   write_npy(dir / "hand.npy", {T, 8}, hand_);
   if (!first_ids_.empty()) {
     write_png(dir / "first_frame_ids.png", first_ids_);
-    for (int i = 0; i < w.num_objects(); ++i) {
-      cv::Mat mask = first_ids_ == (i + 1);
-      write_png(dir / "masks" / (w.object(i).spec.name + ".png"), mask);
-    }
+    for (const auto& [name, mask] : masks_from_ids(first_ids_, w)) write_png(dir / "masks" / (name + ".png"), mask);
   }
 }
 

@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -21,6 +22,16 @@
 #include "libcore/sim/env.hpp"
 
 namespace histpol::sim {
+
+// The first-frame object masks exactly as `sim record` writes them (GT/<episode>/masks/<name>.png):
+// one (object name, CV_8UC1 mask: 255 where the global camera sees the object, 0 elsewhere) per
+// object, in object-index order, including objects that are hidden (all-zero masks). The deploy
+// runtime selects the tracked objects of a live trial with these; env.relevant_objects() gives
+// the indices of the task-relevant ones.
+// From the current frame of `env` (renders the global camera if this frame has no render yet):
+std::vector<std::pair<std::string, cv::Mat>> ground_truth_masks(SimEnv& env);
+// From an observation of `env` (its global camera's exact ids), without rendering:
+std::vector<std::pair<std::string, cv::Mat>> ground_truth_masks(const Observation& obs, const SimEnv& env);
 
 // Collects the per-frame state of one episode while it runs; write() saves it.
 class GroundTruthRecorder {

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <random>
+#include <string>
+#include <utility>
 
 namespace histpol::sim {
 
@@ -21,15 +23,27 @@ void scale_intrinsics(CameraModel& cam, double fx, double fy, double cx, double 
   cam.cy = cy * sy;
 }
 
-CameraModel default_global_camera(int width, int height) {
+namespace {
+
+// A camera with RISE's 1280x720 intrinsics (fx, fy, cx, cy) rescaled to width x height. A 4:3
+// image from a 16:9 calibration would stretch, so fx's scale applies to both axes (square
+// pixels) and cy moves by half the height the crop adds or removes.
+CameraModel rise_scaled_camera(std::string serial, int width, int height, double fx, double fy, double cx,
+                               double cy) {
   CameraModel cam;
-  cam.serial = "750612070851";
+  cam.serial = std::move(serial);
   cam.width = width;
   cam.height = height;
-  scale_intrinsics(cam, 922.37, 922.46, 637.55, 368.38, 1280, 720);
-  // Aspect 4:3 from a 16:9 calibration would stretch; keep square pixels by using fx's scale.
-  cam.fy = cam.fx * (922.46 / 922.37);
-  cam.cy = 368.38 * cam.fx / 922.37 + (height - 720 * cam.fx / 922.37) / 2.0;
+  scale_intrinsics(cam, fx, fy, cx, cy, 1280, 720);
+  cam.fy = cam.fx * (fy / fx);
+  cam.cy = cy * cam.fx / fx + (height - 720 * cam.fx / fx) / 2.0;
+  return cam;
+}
+
+}  // namespace
+
+CameraModel default_global_camera(int width, int height) {
+  CameraModel cam = rise_scaled_camera("750612070851", width, height, 922.37, 922.46, 637.55, 368.38);
   const Vec3 eye(1.02, 0.0, 0.50), target(0.46, 0.0, 0.0);
   const Vec3 z = (target - eye).normalized();
   const Vec3 x = z.cross(Vec3::UnitZ()).normalized();
@@ -43,14 +57,7 @@ CameraModel default_global_camera(int width, int height) {
 }
 
 CameraModel default_wrist_camera(int width, int height) {
-  CameraModel cam;
-  cam.serial = "043322070878";
-  cam.width = width;
-  cam.height = height;
-  scale_intrinsics(cam, 909.73, 909.66, 645.75, 349.66, 1280, 720);
-  cam.fy = cam.fx * (909.66 / 909.73);
-  cam.cy = 349.66 * cam.fx / 909.73 + (height - 720 * cam.fx / 909.73) / 2.0;
-  return cam;
+  return rise_scaled_camera("043322070878", width, height, 909.73, 909.66, 645.75, 349.66);
 }
 
 Eigen::Matrix4d default_T_icam_tcp() {

@@ -13,6 +13,7 @@
 #include "formats/store/store_validate.hpp"
 #include "libcore/sim/ground_truth.hpp"
 #include "libcore/sim/record.hpp"
+#include "libcore/sim/view.hpp"
 
 namespace histpol::sim {
 namespace {
@@ -170,6 +171,76 @@ TEST(GroundTruth, SurfacePointsFollowTheObjectAndMatchTheRecordedDepth) {
   }
   const auto names = gt.task_objects();
   EXPECT_NE(std::find(names.begin(), names.end(), "toy_a"), names.end());
+  fs::remove_all(out);
+}
+
+// The deploy runtime picks its tracked objects on a live trial's first frame with
+// ground_truth_masks(); it must give what `sim record` wrote to masks/<name>.png.
+TEST(GroundTruth, MasksOfALiveEnvMatchTheRecordedPngs) {
+  const fs::path out = temp_dir("masks");
+  const RecordOptions o = small("guess_hard", out, 1);
+  record(o);
+  const fs::path gdir = out / "ground_truth" / "episode_0000";
+  const auto scene = nlohmann::json::parse(std::ifstream(gdir / "scene.json"));
+
+  SimOptions so;
+  so.task = o.task;
+  so.width = o.width;
+  so.height = o.height;
+  SimEnv env(so);
+  env.reset(o.seed);
+  const auto masks = ground_truth_masks(env);
+  ASSERT_EQ(masks.size(), scene.at("objects").size());
+  size_t files = 0;
+  for (const auto& e : fs::directory_iterator(gdir / "masks")) files += e.is_regular_file();
+  EXPECT_EQ(files, masks.size());
+  int nonempty = 0;
+  for (size_t i = 0; i < masks.size(); ++i) {
+    const auto& [name, mask] = masks[i];
+    EXPECT_EQ(name, scene.at("objects")[i].at("name").get<std::string>());  // object-index order
+    const cv::Mat png = cv::imread((gdir / "masks" / (name + ".png")).string(), cv::IMREAD_UNCHANGED);
+    ASSERT_FALSE(png.empty()) << name;
+    ASSERT_EQ(mask.type(), CV_8UC1);
+    ASSERT_EQ(png.type(), CV_8UC1);
+    EXPECT_EQ(cv::norm(mask, png, cv::NORM_INF), 0.0) << name;
+    nonempty += cv::countNonZero(mask) > 0;
+  }
+  EXPECT_GE(nonempty, 3);  // the boxes and lids are in view at the first (pre-loaded) frame
+
+  // The same masks from an observation, without a second render.
+  const Observation obs = env.observe();
+  const auto from_obs = ground_truth_masks(obs, env);
+  ASSERT_EQ(from_obs.size(), masks.size());
+  for (size_t i = 0; i < masks.size(); ++i) {
+    EXPECT_EQ(from_obs[i].first, masks[i].first);
+    EXPECT_EQ(cv::norm(from_obs[i].second, masks[i].second, cv::NORM_INF), 0.0) << masks[i].first;
+  }
+  fs::remove_all(out);
+}
+
+TEST(View, WritesAPngStripAndAVideo) {
+  const fs::path out = temp_dir("view");
+  ViewOptions o;
+  o.task = "one_move";
+  o.seed = 3;
+  o.width = 320;
+  o.height = 240;
+  o.strip_frames = 6;
+  o.out = out / "strip.png";
+  const ViewSummary s = render_view(o);
+  EXPECT_EQ(s.format, "png");
+  EXPECT_TRUE(s.success);
+  EXPECT_GT(s.frames, 10);
+  EXPECT_EQ(s.decisions.size(), 2u);
+  const cv::Mat strip = cv::imread(o.out.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(strip.empty());
+  EXPECT_EQ(strip.cols, 4 * o.width / 2);   // four half-size tiles a row
+  EXPECT_EQ(strip.rows, 2 * o.height / 2);  // six frames: two rows
+  o.out = out / "episode.avi";               // MJPG: writable by every OpenCV build with videoio
+  const ViewSummary v = render_view(o);
+  EXPECT_EQ(v.format, "avi");
+  EXPECT_EQ(v.frames, s.frames);  // the same episode
+  EXPECT_GT(fs::file_size(o.out), 1000u);
   fs::remove_all(out);
 }
 
