@@ -153,7 +153,8 @@ void Expert::compile(const Skill& sk, const World& w) {
       const Mat3 R = rot_z(yaw_of(T));
       const Vec3 blade_goal = w.pose(sk.target).translation() + Vec3(0, 0, w.object(sk.target).shape.height + 0.05);
       const Pose level = make_pose(blade_goal - R * blade_local, R) * rel.inverse();
-      const Mat3 R_roll = Eigen::AngleAxisd(1.7, R.col(0)).toRotationMatrix() * R;  // roll about the handle
+      // Roll about the handle to 83 degrees: past the world's 70-degree dump threshold with margin.
+      const Mat3 R_roll = Eigen::AngleAxisd(1.45, R.col(0)).toRotationMatrix() * R;
       const Pose rolled = make_pose(blade_goal - R_roll * blade_local, R_roll) * rel.inverse();
       move_to(level, cmd_width_, 0.8);
       move_to(rolled, cmd_width_, 0.8, false);

@@ -150,9 +150,11 @@ class ThreeScoop : public Task {
   int num_decisions() const override { return 3; }
 
   void setup(World& w, Rng& rng) override {
-    // Bin, shovel and bowl side by side along y; which side the bin is on varies.
+    // Bin, shovel and bowl side by side along y; which side the bin is on varies. 0.17 m apart,
+    // with jitter small enough that the shovel never overlaps the bowl, so that each scoop-and-pour
+    // trip stays short (the recording budget in docs/benchmarks.md).
     std::vector<Vec3> pts;
-    for (double y : {-0.2, 0.0, 0.2}) pts.push_back(Vec3(rng.uniform(0.44, 0.58), y + rng.uniform(-0.03, 0.03), 0));
+    for (double y : {-0.17, 0.0, 0.17}) pts.push_back(Vec3(rng.uniform(0.44, 0.58), y + rng.uniform(-0.015, 0.015), 0));
     const bool flip = rng.below(2) == 1;
     bin_ = w.add_object({"candy_bin", Kind::CandyBin, {0.075, 0.06, 0.05, 0.006}, 0x3F63A8, kChecker, 301},
                         make_pose(flip ? pts[2] : pts[0]));
@@ -161,7 +163,7 @@ class ThreeScoop : public Task {
     shovel_home_ = pts[1] + Vec3(rng.uniform(-0.03, 0.03), 0, 0);
     // Handle points towards the camera (+x) so the top-down grasp is comfortable.
     shovel_ = w.add_object({"shovel", Kind::Shovel, {0.16, 0.08, 0.035, 0}, 0xC0C4CC, kMetal, 303},
-                           make_pose(shovel_home_ - Vec3(0.05, 0, 0), rot_z(rng.uniform(-0.3, 0.3))));
+                           make_pose(shovel_home_ - Vec3(0.05, 0, 0), rot_z(rng.uniform(-0.2, 0.2))));
   }
 
   std::optional<Phase> phase(int k, const World& w, Rng&) override {
