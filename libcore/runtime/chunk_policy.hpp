@@ -10,7 +10,9 @@
 
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/dataset/normalization.hpp"
+#include "libcore/perception/point_sampling.hpp"
 #include "libcore/perception/point_tracker.hpp"
+#include "libcore/runtime/safety.hpp"
 
 namespace histpol::runtime {
 
@@ -29,6 +31,11 @@ struct PolicySpec {
   std::string camera_serial;               // the camera the tracks and observations come from
   perception::TrackerOptions tracker;      // the tracker the training tracks were made with
   dataset::Normalization normalization;
+  // Added for deployment (defaults = the recording and `histpol track` defaults):
+  int camera_width = 640, camera_height = 480;  // the recorded frames (the tracker runs at this size)
+  perception::SamplingOptions sampling;         // method, seed, erosion of `histpol track` (its
+                                                // points_per_object is ignored: the field above wins)
+  SafetyOptions safety;                         // workspace box and per-step limits for the arm
 };
 
 class ChunkPolicy {

@@ -1,0 +1,220 @@
+// Deploy report JSON and the Table I-style text table.
+#include "libcore/runtime/report.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <map>
+
+#include "libcore/base/atomic_file.hpp"
+#include "libcore/base/error.hpp"
+
+namespace histpol::runtime {
+namespace {
+
+constexpr const char* kFormat = "histpol-deploy-report";
+constexpr int kFormatVersion = 1;
+
+nlohmann::json metrics_json(const sim::Metrics& m) {
+  return {{"trials", m.trials}, {"sr", m.sr}, {"da", m.da}, {"al", m.al}, {"accumulated_sr", m.accumulated_sr},
+          {"decisions_made", m.decisions_made}, {"decisions_correct", m.decisions_correct}};
+}
+
+sim::Metrics metrics_from(const nlohmann::json& j) {
+  sim::Metrics m;
+  m.trials = j.at("trials");
+  m.sr = j.at("sr");
+  m.da = j.at("da");
+  m.al = j.at("al");
+  m.accumulated_sr = j.at("accumulated_sr").get<std::vector<double>>();
+  m.decisions_made = j.at("decisions_made");
+  m.decisions_correct = j.at("decisions_correct");
+  return m;
+}
+
+nlohmann::json trial_json(const TrialReport& t) {
+  nlohmann::json d = nlohmann::json::array();
+  for (const auto& r : t.decisions)
+    d.push_back({{"decision", "D" + std::to_string(r.index)}, {"index", r.index}, {"choice", r.choice}, {"correct", r.correct},
+                 {"frame", r.frame}});
+  return {{"seed", t.seed}, {"success", t.success}, {"num_decisions", t.num_decisions}, {"decisions", d},
+          {"frames", t.frames}, {"preload_frames", t.preload_frames}, {"queries", t.queries}, {"lag_mean", t.lag_mean},
+          {"lag_max", t.lag_max}, {"safety", t.safety.to_json()}};
+}
+
+TrialReport trial_from(const nlohmann::json& j) {
+  TrialReport t;
+  t.seed = j.at("seed");
+  t.success = j.at("success");
+  t.num_decisions = j.at("num_decisions");
+  for (const auto& d : j.at("decisions"))
+    t.decisions.push_back({d.at("index").get<int>(), d.at("choice").get<std::string>(), d.at("correct").get<bool>(),
+                           d.at("frame").get<int>()});
+  t.frames = j.at("frames");
+  t.preload_frames = j.at("preload_frames");
+  t.queries = j.at("queries");
+  t.lag_mean = j.at("lag_mean");
+  t.lag_max = j.at("lag_max");
+  t.safety = SafetyCounters::from_json(j.at("safety"));
+  return t;
+}
+
+std::string percent(double x) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * x);
+  return buf;
+}
+
+std::string fixed2(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", x);
+  return buf;
+}
+
+std::string pad_left(const std::string& s, size_t width) { return s.size() >= width ? s : std::string(width - s.size(), ' ') + s; }
+std::string pad_right(const std::string& s, size_t width) { return s.size() >= width ? s : s + std::string(width - s.size(), ' '); }
+
+}  // namespace
+
+nlohmann::json DeployReport::to_json() const {
+  nlohmann::json trials_json = nlohmann::json::array();
+  for (const auto& t : trials) trials_json.push_back(trial_json(t));
+  return {{"format", kFormat}, {"format_version", kFormatVersion}, {"label", label}, {"policy", policy}, {"bundle", bundle},
+          {"task", task}, {"tracking", tracking}, {"track_step", track_step}, {"latency_frames", latency_frames},
+          {"inference_every", inference_every}, {"ensemble", ensemble}, {"preload", preload}, {"seed", seed},
+          {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
+          {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
+          {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
+          {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"elapsed_s", elapsed_s}, {"trials", trials_json}};
+}
+
+DeployReport DeployReport::from_json(const nlohmann::json& j) {
+  if (!j.is_object() || j.value("format", "") != kFormat)
+    throw Error("not a histpol deploy report", ErrorContext{"", {}, "format", "pass a file written by histpol deploy --report"});
+  if (j.value("format_version", 0) != kFormatVersion)
+    throw Error("unsupported deploy report version", ErrorContext{"", {}, "format_version", {}});
+  try {
+    DeployReport r;
+    r.label = j.at("label");
+    r.policy = j.at("policy");
+    r.bundle = j.at("bundle");
+    r.task = j.at("task");
+    r.tracking = j.at("tracking");
+    r.track_step = j.at("track_step");
+    r.latency_frames = j.at("latency_frames");
+    r.inference_every = j.at("inference_every");
+    r.ensemble = j.at("ensemble");
+    r.preload = j.at("preload");
+    r.seed = j.at("seed");
+    r.metrics = metrics_from(j.at("metrics"));
+    r.policy_hz = j.at("policy_hz");
+    r.tracker_hz = j.at("tracker_hz");
+    r.runtime_hz = j.at("runtime_hz");
+    r.lag_mean = j.at("lag_frames").at("mean");
+    r.lag_max = j.at("lag_frames").at("max");
+    r.queries = j.at("queries");
+    r.steps = j.at("steps");
+    r.frames = j.at("frames");
+    r.rejected_chunks = j.at("rejected_chunks");
+    r.starved_steps = j.at("starved_steps");
+    r.missing_frames = j.at("missing_frames");
+    r.safety = SafetyCounters::from_json(j.at("safety"));
+    r.elapsed_s = j.at("elapsed_s");
+    for (const auto& t : j.at("trials")) r.trials.push_back(trial_from(t));
+    return r;
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(std::string("malformed deploy report: ") + e.what(), ErrorContext{"", {}, "report", {}});
+  }
+}
+
+void write_report(const std::filesystem::path& path, const DeployReport& r) {
+  write_file_atomic(path, r.to_json().dump(2) + "\n");
+}
+
+DeployReport read_report(const std::filesystem::path& path) {
+  try {
+    return DeployReport::from_json(nlohmann::json::parse(read_file(path)));
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(std::string("invalid JSON: ") + e.what(), in_file(path.string()));
+  } catch (const Error& e) {
+    throw e.with_context(in_file(path.string()));
+  }
+}
+
+std::string format_table(const std::vector<DeployReport>& reports) {
+  std::vector<std::string> rows, tasks;
+  std::map<std::string, int> decisions;  // per task: the most decision points any report has
+  std::map<std::pair<std::string, std::string>, const DeployReport*> cell;
+  for (const DeployReport& r : reports) {
+    const std::string row = r.label.empty() ? r.policy : r.label;
+    if (std::find(rows.begin(), rows.end(), row) == rows.end()) rows.push_back(row);
+    if (std::find(tasks.begin(), tasks.end(), r.task) == tasks.end()) tasks.push_back(r.task);
+    decisions[r.task] = std::max(decisions[r.task], static_cast<int>(r.metrics.accumulated_sr.size()));
+    cell[{row, r.task}] = &r;  // a later report of the same policy and task replaces an earlier one
+  }
+  constexpr size_t kCol = 6;
+  size_t name_width = 6;  // "Method"
+  for (const auto& r : rows) name_width = std::max(name_width, r.size());
+  // Column headers per task: SR DA AL D1..Dn.
+  std::vector<std::vector<std::string>> headers;
+  for (const auto& t : tasks) {
+    std::vector<std::string> h = {"SR", "DA", "AL"};
+    for (int k = 1; k <= decisions[t]; ++k) h.push_back("D" + std::to_string(k));
+    headers.push_back(h);
+  }
+  std::string line1 = pad_right("", name_width), line2 = pad_right("Method", name_width), rule(name_width, '-');
+  for (size_t i = 0; i < tasks.size(); ++i) {
+    const size_t width = headers[i].size() * kCol;
+    const std::string title = tasks[i] + (decisions[tasks[i]] ? "  (acc. SR at D1..D" + std::to_string(decisions[tasks[i]]) + ")" : "");
+    line1 += " | " + pad_right(title, width);
+    line2 += " | ";
+    for (const auto& h : headers[i]) line2 += pad_left(h, kCol);
+    rule += "-+-" + std::string(std::max(width, title.size()), '-');
+    if (title.size() > width) line2 += std::string(title.size() - width, ' ');
+  }
+  auto trimmed = [](std::string s) { return s.erase(s.find_last_not_of(' ') + 1); };
+  std::string out = trimmed(line1) + "\n" + trimmed(line2) + "\n" + rule + "\n";
+  for (const auto& row : rows) {
+    std::string line = pad_right(row, name_width);
+    for (size_t i = 0; i < tasks.size(); ++i) {
+      const auto it = cell.find({row, tasks[i]});
+      const size_t width = headers[i].size() * kCol;
+      const std::string title = tasks[i] + (decisions[tasks[i]] ? "  (acc. SR at D1..D" + std::to_string(decisions[tasks[i]]) + ")" : "");
+      std::string cells;
+      for (size_t c = 0; c < headers[i].size(); ++c) {
+        std::string v = "-";
+        if (it != cell.end()) {
+          const sim::Metrics& m = it->second->metrics;
+          if (c == 0) v = percent(m.sr);
+          else if (c == 1) v = percent(m.da);
+          else if (c == 2) v = fixed2(m.al);
+          else if (c - 3 < m.accumulated_sr.size()) v = percent(m.accumulated_sr[c - 3]);
+        }
+        cells += pad_left(v, kCol);
+      }
+      line += " | " + pad_right(cells, std::max(width, title.size()));
+    }
+    out += trimmed(line) + "\n";
+  }
+  return out;
+}
+
+std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
+  std::string out;
+  for (const DeployReport& r : reports) {
+    char buf[512];
+    const SafetyCounters& s = r.safety;
+    std::snprintf(buf, sizeof buf,
+                  "%s on %s (%d trials, %s tracking): policy %.1f Hz, tracker %.1f Hz, runtime %.1f Hz; lag %.2f frames mean, "
+                  "%lld max; safety: %lld clips, %lld/%lld/%lld translation/rotation/gripper limits, %lld NaN holds, "
+                  "%lld watchdog holds\n",
+                  (r.label.empty() ? r.policy : r.label).c_str(), r.task.c_str(), r.metrics.trials, r.tracking.c_str(),
+                  r.policy_hz, r.tracker_hz, r.runtime_hz, r.lag_mean, static_cast<long long>(r.lag_max),
+                  static_cast<long long>(s.workspace_clips), static_cast<long long>(s.translation_limits),
+                  static_cast<long long>(s.rotation_limits), static_cast<long long>(s.gripper_limits),
+                  static_cast<long long>(s.nan_holds), static_cast<long long>(s.watchdog_holds));
+    out += buf;
+  }
+  return out;
+}
+
+}  // namespace histpol::runtime

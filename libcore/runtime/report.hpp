@@ -1,0 +1,65 @@
+// The deploy report: the paper's metrics (SR, DA, AL, accumulated SR per decision point;
+// docs/metrics.md) per policy and task, per-trial results, policy and tracker rates, the
+// tracker's lag and the safety counters. Written as JSON; printed as a table laid out like the
+// paper's Table I / II (rows = policies, columns = tasks).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "libcore/runtime/safety.hpp"
+#include "libcore/sim/metrics.hpp"
+
+namespace histpol::runtime {
+
+struct TrialReport {
+  uint64_t seed = 0;
+  bool success = false;
+  int num_decisions = 0;
+  std::vector<sim::DecisionRecord> decisions;
+  int frames = 0, preload_frames = 0;
+  int64_t queries = 0;
+  double lag_mean = 0;
+  int64_t lag_max = 0;
+  SafetyCounters safety;
+};
+
+struct DeployReport {
+  std::string label;                // the table's row name (default: the policy name)
+  std::string policy;               // hist-act, act, ..., expert
+  std::string bundle;               // where the policy came from
+  std::string task;
+  std::string tracking = "sync";    // sync | async
+  int track_step = 8, latency_frames = 0, inference_every = 4;
+  std::string ensemble = "act";
+  bool preload = true;
+  uint64_t seed = 0;                // trial k ran on seed + k
+  sim::Metrics metrics;
+  std::vector<TrialReport> trials;
+  double policy_hz = 0;             // predictions per second of policy compute
+  double tracker_hz = 0;            // frames per second of tracker compute
+  double runtime_hz = 0;            // control steps per second of runtime compute (incl. sync tracking, waits)
+  double lag_mean = 0;              // frames of [0, t) the track history lacked at a query
+  int64_t lag_max = 0;
+  int64_t queries = 0, steps = 0, frames = 0;
+  int64_t rejected_chunks = 0, starved_steps = 0, missing_frames = 0;
+  SafetyCounters safety;
+  double elapsed_s = 0;
+
+  nlohmann::json to_json() const;
+  static DeployReport from_json(const nlohmann::json& j);  // throws histpol::Error on a bad report
+};
+
+void write_report(const std::filesystem::path& path, const DeployReport& report);  // atomic
+DeployReport read_report(const std::filesystem::path& path);
+
+// One row per report label, one column group per task (in order of first appearance):
+// SR, DA, AL and the accumulated SR at D1..Dn. Cells a policy has no report for show "-".
+std::string format_table(const std::vector<DeployReport>& reports);
+// Rates, lag and safety counters, one line per report.
+std::string format_runtime_lines(const std::vector<DeployReport>& reports);
+
+}  // namespace histpol::runtime

@@ -1,0 +1,75 @@
+// The deploy report: JSON round trip, and the Table I layout of several reports side by side.
+#include <gtest/gtest.h>
+
+#include "libcore/base/error.hpp"
+#include "libcore/runtime/report.hpp"
+
+namespace histpol::runtime {
+namespace {
+
+DeployReport make(const std::string& label, const std::string& task, double sr, double da, std::vector<double> acc) {
+  DeployReport r;
+  r.label = label;
+  r.policy = label == "HistACT" ? "hist-act" : "act";
+  r.task = task;
+  r.metrics.trials = 20;
+  r.metrics.sr = sr;
+  r.metrics.da = da;
+  r.metrics.accumulated_sr = acc;
+  for (double a : acc) r.metrics.al += a;
+  TrialReport t;
+  t.seed = 1000000;
+  t.num_decisions = static_cast<int>(acc.size());
+  t.decisions = {{1, "grasp bottle", true, 31}, {2, "stop", false, 120}};
+  t.frames = 130;
+  t.safety.workspace_clips = 3;
+  r.trials.push_back(t);
+  r.safety.workspace_clips = 3;
+  r.lag_mean = 3.5;
+  r.lag_max = 7;
+  return r;
+}
+
+TEST(Report, JsonRoundTripKeepsEveryField) {
+  DeployReport r = make("HistACT", "add_salt", 0.5, 0.97, {0.95, 0.5});
+  r.tracking = "async";
+  r.policy_hz = 41.5;
+  r.tracker_hz = 130.25;
+  r.missing_frames = 2;
+  const nlohmann::json j = r.to_json();
+  EXPECT_EQ(j.at("lag_frames").at("max"), 7);
+  EXPECT_EQ(j.at("metrics").at("accumulated_sr").size(), 2u);
+  const DeployReport back = DeployReport::from_json(j);
+  EXPECT_EQ(back.to_json(), j);
+  EXPECT_EQ(back.trials[0].decisions[1].choice, "stop");
+  EXPECT_FALSE(back.trials[0].decisions[1].correct);
+  EXPECT_THROW(DeployReport::from_json(nlohmann::json{{"format", "something-else"}}), Error);
+  nlohmann::json broken = j;
+  broken.erase("metrics");
+  EXPECT_THROW(DeployReport::from_json(broken), Error);
+}
+
+TEST(Report, TablePutsPoliciesInRowsAndTasksInColumns) {
+  const std::string table = format_table({make("ACT", "add_salt", 0.2, 0.36, {0.4, 0.2}),
+                                          make("HistACT", "add_salt", 0.5, 0.97, {0.95, 0.5}),
+                                          make("HistACT", "three_scoop", 0.95, 1.0, {1.0, 1.0, 0.95})});
+  const std::string expected =
+      "        | add_salt  (acc. SR at D1..D2)  | three_scoop  (acc. SR at D1..D3)\n"
+      "Method  |     SR    DA    AL    D1    D2 |     SR    DA    AL    D1    D2    D3\n"
+      "--------+--------------------------------+-------------------------------------\n"
+      "ACT     |    20%   36%  0.60   40%   20% |      -     -     -     -     -     -\n"
+      "HistACT |    50%   97%  1.45   95%   50% |    95%  100%  2.95  100%  100%   95%\n";
+  EXPECT_EQ(table, expected) << table;
+}
+
+TEST(Report, RuntimeLinesCarryRatesLagAndSafety) {
+  DeployReport r = make("HistACT", "add_salt", 0.5, 0.97, {0.95, 0.5});
+  r.policy_hz = 12.5;
+  const std::string line = format_runtime_lines({r});
+  EXPECT_NE(line.find("policy 12.5 Hz"), std::string::npos) << line;
+  EXPECT_NE(line.find("lag 3.50 frames mean, 7 max"), std::string::npos) << line;
+  EXPECT_NE(line.find("3 clips"), std::string::npos) << line;
+}
+
+}  // namespace
+}  // namespace histpol::runtime
