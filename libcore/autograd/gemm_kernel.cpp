@@ -171,7 +171,14 @@ struct Buffers {
 
 }  // namespace
 
-bool have_fast_sgemm() { return true; }
+// HISTPOL_GEMM=eigen falls back to Eigen's GEMM, to tell kernel effects from model effects.
+bool have_fast_sgemm() {
+  static const bool enabled = [] {
+    const char* v = std::getenv("HISTPOL_GEMM");
+    return v == nullptr || std::strcmp(v, "eigen") != 0;
+  }();
+  return enabled;
+}
 
 void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const float* a,
            int64_t lda, const float* b, int64_t ldb, float* c, int64_t ldc, bool accumulate) {
