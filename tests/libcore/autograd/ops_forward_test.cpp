@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "libcore/autograd/gemm_kernel.hpp"
 #include "libcore/autograd/parallel.hpp"
 #include "test_util.hpp"
 
@@ -249,7 +250,9 @@ TEST(Gemm, Float32MatchesANaiveProductOnEdgesAndStrides) {
         set_num_threads(2);
         for (size_t i = 0; i < got.size(); ++i) {
           ASSERT_NEAR(got[i], want[i] + 0.25, tol);
-          ASSERT_EQ(got[i], one[i]) << "1 and 2 threads differ at " << i;
+          // Histpol's kernel sums each element in an order fixed by k alone (Eigen's blocking,
+          // the fallback, also depends on the block shape).
+          if (detail::have_fast_sgemm()) ASSERT_EQ(got[i], one[i]) << "1 and 2 threads differ at " << i;
         }
       }
     }
