@@ -10,6 +10,7 @@ add_library(histpol_policy
   act_policy.cpp
   policy_factory.cpp
   bundle.cpp
+  track_stream.cpp
 )
 target_link_libraries(histpol_policy PUBLIC histpol_nn histpol_dataset histpol_perception histpol_store histpol_npy histpol_safetensors
   histpol_base nlohmann_json::nlohmann_json ZLIB::ZLIB)

@@ -47,7 +47,7 @@ void check_sample(const dataset::Sample& s, const PolicyConfig& c) {
 
 }  // namespace
 
-Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c, bool with_actions) {
+Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c, bool with_actions, bool with_track_patches) {
   Batch b;
   b.size = static_cast<int64_t>(samples.size());
   if (b.size == 0) throw Error("empty batch");
@@ -86,6 +86,7 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
   const int64_t window = c.track.history_window;
   int64_t n_max = 1;
   for (const auto& s : samples) n_max = std::max(n_max, num_patches(window > 0 ? std::min<int64_t>(window, s.history) : s.history, P));
+  if (!with_track_patches) n_max = 1;  // a placeholder; the tokens come from elsewhere
   const int64_t rows = B * N * K;
   b.track_patches = Tensor::zeros({rows, n_max, 3 * P});
   b.track_mask = Tensor::full({rows, n_max}, 1.0, ag::DType::kU8);
@@ -97,7 +98,7 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
     const int64_t begin = window > 0 ? std::max<int64_t>(0, L - window) : 0;
     const int64_t frames = L - begin;
     const int64_t n = num_patches(frames, P);
-    for (int track = 0; track < N * K; ++track) {
+    for (int track = 0; track < N * K && with_track_patches; ++track) {
       const float* xyz = s.tracks.data() + (static_cast<size_t>(track) * L + begin) * 3;
       if (begin > 0) {
         // The window baseline sees its window only: displacements from the window's first frame.

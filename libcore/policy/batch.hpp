@@ -24,6 +24,9 @@ struct Batch {
   Tensor track_patches;                // [B*N*K, n, 3P] displacement patches
   Tensor track_mask;                   // [B*N*K, n] u8, 1 = padding patch
   Tensor object_position;              // [B, N, 3] the object's current position, in [-1, 1]
+  // Track tokens computed elsewhere (the deploy runtime's streaming encoder, track_stream.hpp);
+  // when defined, the policy uses them instead of encoding track_patches.
+  Tensor track_tokens;                 // [B*N*K, track.dim]
 };
 
 // The patches of one track of L frames (rows of 3 floats): ceil(L / P) patches, the last one
@@ -32,6 +35,8 @@ int64_t num_patches(int64_t frames, int patch);
 void patchify_track(const float* frames_xyz, int64_t frames, int patch, float* out);
 
 // `with_actions` copies the targets (training/validation); inference batches leave them empty.
-Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& config, bool with_actions);
+// `with_track_patches` false leaves the patches out (the caller supplies track_tokens).
+Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& config, bool with_actions,
+              bool with_track_patches = true);
 
 }  // namespace histpol::policy

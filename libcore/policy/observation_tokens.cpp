@@ -30,7 +30,7 @@ ObservationTokens::ObservationTokens(const PolicyConfig& c)
 
 Var ObservationTokens::object_tokens(const Batch& b) const {
   const int64_t B = b.size, N = config_.num_objects, K = config_.points_per_object;
-  Var tracks = track_encoder->forward(Var(b.track_patches), b.track_mask);         // [B*N*K, td]
+  Var tracks = b.track_tokens.defined() ? Var(b.track_tokens) : track_encoder->forward(Var(b.track_patches), b.track_mask);  // [B*N*K, td]
   Var objects = track_proj->forward(TrackEncoder::object_tokens(tracks, B, N, K));  // [B, N, d]
   if (object_pos) objects = objects + object_pos->forward(Var(b.object_position));
   return objects;

@@ -27,10 +27,10 @@ Var TrackEncoder::forward(const Var& patches, const ag::Tensor& mask) const {
   Var x = patch_mlp.forward(patches);  // [T, n, dim]
   // The temporal position is the patch index from the start of the history (paper Sec. III-C).
   x = x + Var(nn::sinusoidal_encoding_1d(n, config_.dim, x.dtype()));
-  Var token = pool.forward(x, mask);  // [T, dim]
-  token = token + ffn.forward(norm_ffn.forward(token));
-  return norm.forward(token);
+  return tail(pool.forward(x, mask));
 }
+
+Var TrackEncoder::tail(const Var& pooled) const { return norm.forward(pooled + ffn.forward(norm_ffn.forward(pooled))); }
 
 Var TrackEncoder::object_tokens(const Var& track_tokens, int64_t batch, int64_t objects, int64_t points) {
   const int64_t dim = track_tokens.size(1);

@@ -22,6 +22,8 @@ class TrackEncoder : public nn::Module {
   explicit TrackEncoder(const TrackEncoderConfig& config);
   // patches [T, n, 3P], key_padding_mask [T, n] u8 (1 = padding) -> track tokens [T, dim].
   Var forward(const Var& patches, const ag::Tensor& key_padding_mask) const;
+  // The part after the cross-attention (FFN with residual, LayerNorm): pooled [T, dim] -> tokens.
+  Var tail(const Var& pooled) const;
   // Object tokens: the mean over each object's K track tokens, [B*N*K, dim] -> [B, N, dim].
   static Var object_tokens(const Var& track_tokens, int64_t batch, int64_t objects, int64_t points);
 

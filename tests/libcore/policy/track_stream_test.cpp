@@ -1,0 +1,59 @@
+// The streaming track encoder equals the full encoder as the history grows frame by frame,
+// through partial patches, and starts over when the history is not an extension.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "libcore/nn/init.hpp"
+#include "libcore/policy/batch.hpp"
+#include "libcore/policy/track_stream.hpp"
+
+namespace histpol::policy {
+namespace {
+
+std::vector<double> full_tokens(const TrackEncoder& enc, const std::vector<float>& xyz, int64_t tracks, int64_t frames,
+                               int64_t stride, int patch) {
+  const int64_t n = num_patches(frames, patch);
+  ag::Tensor patches = ag::Tensor::zeros({tracks, n, 3 * patch});
+  for (int64_t t = 0; t < tracks; ++t) patchify_track(xyz.data() + t * stride * 3, frames, patch, patches.data<float>() + t * n * 3 * patch);
+  ag::NoGradGuard g;
+  return enc.forward(ag::Var(patches), ag::Tensor::zeros({tracks, n}, ag::DType::kU8)).data().to_vector();
+}
+
+TEST(TrackEncoderStream, MatchesTheFullEncoderAsHistoryGrows) {
+  nn::manual_seed(4);
+  TrackEncoderConfig c;
+  c.dim = 32;
+  c.heads = 4;
+  c.ffn = 48;
+  TrackEncoder enc(c);
+  enc.eval();
+  const int64_t tracks = 3, total = 75;
+  std::mt19937 rng(9);
+  std::normal_distribution<float> step(0, 0.05f);
+  std::vector<float> all(static_cast<size_t>(tracks * total * 3));
+  for (int64_t t = 0; t < tracks; ++t)
+    for (int64_t f = 1; f < total; ++f)
+      for (int k = 0; k < 3; ++k) all[(t * total + f) * 3 + k] = all[(t * total + f - 1) * 3 + k] + step(rng);
+  TrackEncoderStream stream(enc);
+  std::vector<float> prefix;
+  for (int64_t frames : {1, 2, 3, 4, 5, 9, 12, 13, 40, 41, 75}) {
+    // The runtime hands over the history [tracks, frames, 3] each query.
+    prefix.clear();
+    for (int64_t t = 0; t < tracks; ++t) prefix.insert(prefix.end(), all.begin() + t * total * 3, all.begin() + (t * total + frames) * 3);
+    const auto got = stream.encode(prefix.data(), tracks, frames).to_vector();
+    const auto expected = full_tokens(enc, all, tracks, frames, total, c.patch);
+    ASSERT_EQ(got.size(), expected.size());
+    for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], expected[i], 2e-4) << "frames " << frames << " element " << i;
+    EXPECT_EQ(stream.committed_patches(), frames / c.patch);
+  }
+  // A shorter, different history (a new trial) restarts the stream.
+  std::vector<float> other(static_cast<size_t>(tracks * 6 * 3), 0.2f);
+  const auto restarted = stream.encode(other.data(), tracks, 6).to_vector();
+  const auto expected = full_tokens(enc, other, tracks, 6, 6, c.patch);
+  for (size_t i = 0; i < restarted.size(); ++i) EXPECT_NEAR(restarted[i], expected[i], 2e-4);
+  EXPECT_EQ(stream.committed_patches(), 1);
+}
+
+}  // namespace
+}  // namespace histpol::policy
