@@ -16,6 +16,7 @@ class ActPolicy : public Policy {
   Var loss(const Batch& batch) const override;
   ag::Tensor predict(const Batch& batch, uint64_t seed) const override;
   Var forward(const Batch& batch) const;  // [B, horizon, 10]
+  const TrackEncoder* track_encoder() const override { return obs.track_encoder.get(); }
 
   ObservationTokens obs;
   nn::TransformerEncoder encoder;

@@ -12,6 +12,8 @@ namespace histpol::policy {
 
 using ag::Var;
 
+class TrackEncoder;
+
 class Policy : public nn::Module {
  public:
   explicit Policy(const PolicyConfig& config) : config_(config) {}
@@ -21,6 +23,8 @@ class Policy : public nn::Module {
   // Normalised action chunks [B, horizon, 10]. Runs without a graph; `seed` fixes any sampling
   // noise (diffusion), so a prediction is reproducible.
   virtual ag::Tensor predict(const Batch& batch, uint64_t seed) const = 0;
+  // The track encoder of a history-aware policy (nullptr otherwise), for streaming inference.
+  virtual const TrackEncoder* track_encoder() const { return nullptr; }
 
  protected:
   PolicyConfig config_;
