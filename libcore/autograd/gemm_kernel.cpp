@@ -180,15 +180,50 @@ bool have_fast_sgemm() {
   return enabled;
 }
 
+namespace {
+
+// The macro-kernel: rows [0, m) of C against one packed k block of B (columns [0, nc)).
+void multiply_block(bool trans_a, bool direct_a, int64_t m, int64_t nc, int64_t pc, int64_t kc,
+                    const float* a, int64_t lda, const float* packed_b, float* c, int64_t ldc,
+                    bool add, float* a_buffer) {
+  for (int64_t ic = 0; ic < m; ic += kMC) {
+    const int64_t mc = std::min(kMC, m - ic);
+    if (!direct_a) pack_a(trans_a, a, lda, ic, mc, pc, kc, a_buffer);
+    for (int64_t jr = 0; jr < nc; jr += kNR) {
+      const int64_t nr = std::min(kNR, nc - jr);
+      const uint32_t cols = nr == kNR ? 0xFFFFFFFFu : (1u << nr) - 1;
+      const auto mask0 = static_cast<__mmask16>(cols), mask1 = static_cast<__mmask16>(cols >> 16);
+      const float* bp = packed_b + jr * kc;
+      for (int64_t ir = 0; ir < mc; ir += kMR) {
+        const int64_t mr = std::min(kMR, mc - ir);
+        float* tile = c + (ic + ir) * ldc + jr;
+        if (direct_a) {
+          const int64_t row = ic + ir;
+          const float* ap = trans_a ? a + pc * lda + row : a + row * lda + pc;
+          kKernels<false>[mr](kc, ap, trans_a ? 1 : lda, trans_a ? lda : 1, bp, tile, ldc, add,
+                              mask0, mask1);
+        } else {
+          kKernels<true>[mr](kc, a_buffer + ir * kc, 0, 0, bp, tile, ldc, add, mask0, mask1);
+        }
+      }
+    }
+  }
+}
+
+bool zero_size(int64_t m, int64_t n, int64_t k, float* c, int64_t ldc, bool accumulate) {
+  if (m <= 0 || n <= 0) return true;
+  if (k > 0) return false;
+  if (!accumulate) {
+    for (int64_t i = 0; i < m; ++i) std::fill_n(c + i * ldc, n, 0.f);
+  }
+  return true;
+}
+
+}  // namespace
+
 void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const float* a,
            int64_t lda, const float* b, int64_t ldb, float* c, int64_t ldc, bool accumulate) {
-  if (m <= 0 || n <= 0) return;
-  if (k <= 0) {
-    if (!accumulate) {
-      for (int64_t i = 0; i < m; ++i) std::fill_n(c + i * ldc, n, 0.f);
-    }
-    return;
-  }
+  if (zero_size(m, n, k, c, ldc, accumulate)) return;
   thread_local Buffers buf;
   const bool direct_a = n <= kDirectAMaxN;
   for (int64_t jc = 0; jc < n; jc += kNC) {
@@ -196,30 +231,34 @@ void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const fl
     for (int64_t pc = 0; pc < k; pc += kKC) {
       const int64_t kc = std::min(kKC, k - pc);
       pack_b(trans_b, b, ldb, pc, kc, jc, nc, buf.b);
-      const bool add = accumulate || pc > 0;
-      for (int64_t ic = 0; ic < m; ic += kMC) {
-        const int64_t mc = std::min(kMC, m - ic);
-        if (!direct_a) pack_a(trans_a, a, lda, ic, mc, pc, kc, buf.a);
-        for (int64_t jr = 0; jr < nc; jr += kNR) {
-          const int64_t nr = std::min(kNR, nc - jr);
-          const uint32_t cols = nr == kNR ? 0xFFFFFFFFu : (1u << nr) - 1;
-          const auto mask0 = static_cast<__mmask16>(cols), mask1 = static_cast<__mmask16>(cols >> 16);
-          const float* bp = buf.b + jr * kc;
-          for (int64_t ir = 0; ir < mc; ir += kMR) {
-            const int64_t mr = std::min(kMR, mc - ir);
-            float* tile = c + (ic + ir) * ldc + jc + jr;
-            if (direct_a) {
-              const int64_t row = ic + ir;
-              const float* ap = trans_a ? a + pc * lda + row : a + row * lda + pc;
-              kKernels<false>[mr](kc, ap, trans_a ? 1 : lda, trans_a ? lda : 1, bp, tile, ldc,
-                                  add, mask0, mask1);
-            } else {
-              kKernels<true>[mr](kc, buf.a + ir * kc, 0, 0, bp, tile, ldc, add, mask0, mask1);
-            }
-          }
-        }
-      }
+      multiply_block(trans_a, direct_a, m, nc, pc, kc, a, lda, buf.b, c + jc, ldc,
+                     accumulate || pc > 0, buf.a);
     }
+  }
+}
+
+int64_t packed_b_floats(int64_t n, int64_t k) { return (n + kNR - 1) / kNR * kNR * k; }
+
+void pack_b_all(bool trans_b, const float* b, int64_t ldb, int64_t n, int64_t k,
+                int64_t block_begin, int64_t block_end, float* packed) {
+  const int64_t npad = (n + kNR - 1) / kNR * kNR;
+  for (int64_t blk = block_begin; blk < block_end; ++blk) {
+    const int64_t pc = blk * kKC, kc = std::min(kKC, k - pc);
+    pack_b(trans_b, b, ldb, pc, kc, 0, n, packed + pc * npad);
+  }
+}
+
+void sgemm_prepacked(bool trans_a, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
+                     const float* packed_b, float* c, int64_t ldc, bool accumulate) {
+  if (zero_size(m, n, k, c, ldc, accumulate)) return;
+  thread_local Buffers buf;
+  const bool direct_a = n <= kDirectAMaxN;
+  const int64_t npad = (n + kNR - 1) / kNR * kNR;
+  for (int64_t pc = 0; pc < k; pc += kKC) {
+    // The same k blocks, kernels and summation order as sgemm (whose n blocks of kNC columns
+    // only change which columns are computed together, never how).
+    multiply_block(trans_a, direct_a, m, n, pc, std::min(kKC, k - pc), a, lda,
+                   packed_b + pc * npad, c, ldc, accumulate || pc > 0, buf.a);
   }
 }
 
@@ -230,6 +269,15 @@ bool have_fast_sgemm() { return false; }
 void sgemm(bool, bool, int64_t, int64_t, int64_t, const float*, int64_t, const float*, int64_t,
            float*, int64_t, bool) {
   std::abort();  // unreachable: callers check have_fast_sgemm()
+}
+
+int64_t packed_b_floats(int64_t, int64_t) { std::abort(); }
+void pack_b_all(bool, const float*, int64_t, int64_t, int64_t, int64_t, int64_t, float*) {
+  std::abort();
+}
+void sgemm_prepacked(bool, int64_t, int64_t, int64_t, const float*, int64_t, const float*,
+                     float*, int64_t, bool) {
+  std::abort();
 }
 
 #endif

@@ -17,6 +17,17 @@ bool have_fast_sgemm();
 void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const float* a,
            int64_t lda, const float* b, int64_t ldb, float* c, int64_t ldc, bool accumulate);
 
+// B packed once for several row blocks of one product (the parallel GEMM splits C by rows, and
+// each block would otherwise pack all of B again). packed_b_floats(n, k) floats hold op(B)
+// [k x n]; pack_b_all fills them, in parallel when called as chunks: k blocks
+// [block_begin, block_end) of kSgemmKBlock rows each.
+int64_t packed_b_floats(int64_t n, int64_t k);
+void pack_b_all(bool trans_b, const float* b, int64_t ldb, int64_t n, int64_t k,
+                int64_t block_begin, int64_t block_end, float* packed);
+// sgemm with op(B) from pack_b_all; identical results to sgemm.
+void sgemm_prepacked(bool trans_a, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
+                     const float* packed_b, float* c, int64_t ldc, bool accumulate);
+
 // The k block of sgemm: a k-split GEMM that cuts k at multiples of this reproduces sgemm's
 // per-element summation order only if it adds its partial sums the same way.
 constexpr int64_t kSgemmKBlock = 256;

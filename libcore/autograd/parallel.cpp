@@ -255,6 +255,24 @@ void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* 
   const int64_t extent = split_rows ? m : n;
   const int64_t block = std::max<int64_t>(32, ((extent + 7) / 8 + 15) / 16 * 16);
   const int64_t blocks = (extent + block - 1) / block;
+  if constexpr (std::is_same_v<T, float>) {
+    // Row blocks of the float kernel share one packing of B (packed in parallel, k block by k
+    // block) instead of each packing all of it; the arithmetic is unchanged.
+    if (split_rows && detail::have_fast_sgemm()) {
+      Tensor packed = Tensor::empty({detail::packed_b_floats(n, k)}, DType::kF32);
+      float* pb = packed.data<float>();
+      const int64_t kblocks = (k + detail::kSgemmKBlock - 1) / detail::kSgemmKBlock;
+      parallel_for(kblocks, 1, [&](int64_t lo, int64_t hi) {
+        detail::pack_b_all(trans_b, b, ldb, n, k, lo, hi, pb);
+      });
+      run_chunks(blocks, [&](int64_t bi) {
+        const int64_t lo = bi * block, len = std::min(extent, lo + block) - lo;
+        const T* ab = trans_a ? a + lo : a + lo * lda;
+        detail::sgemm_prepacked(trans_a, len, n, k, ab, lda, pb, c + lo * n, n, accumulate);
+      });
+      return;
+    }
+  }
   run_chunks(blocks, [&](int64_t bi) {
     const int64_t lo = bi * block, len = std::min(extent, lo + block) - lo;
     if (split_rows) {
