@@ -1,6 +1,7 @@
 // The control step: tracker feed, policy query, ensembling, safety.
 #include "libcore/runtime/deploy_runtime.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
@@ -8,6 +9,7 @@
 #include "libcore/dataset/observation.hpp"
 #include "libcore/dataset/rotation6d.hpp"
 #include "libcore/perception/point_sampling.hpp"
+#include "libcore/sim/ground_truth.hpp"
 
 namespace histpol::runtime {
 using Clock = std::chrono::steady_clock;
@@ -79,19 +81,16 @@ void DeployRuntime::reset(uint64_t seed, sim::SimEnv& env) {
   watchdog_ = Watchdog(safety_options_.watchdog_timeout_s);
   step_ = 0;
   stats_ = {};
-  object_ids_.clear();
-  // Render ids of the tracked objects: the simulator's ground-truth segmentation stands in for
-  // the paper's SAM-2 clicks, exactly as `sim record` writes masks/<object>.png (id = 1 + index).
+  env_ = &env;
+  // The tracked objects must exist in this task (checked before anything runs).
   const sim::World& world = env.world();
   const bool by_mask = spec_.uses_tracks && spec_.tracker.kind != perception::TrackerKind::kEndEffector;
   for (const std::string& name : by_mask ? spec_.objects : std::vector<std::string>{}) {
-    int found = -1;
-    for (int i = 0; i < world.num_objects(); ++i)
-      if (world.object(i).spec.name == name) found = i;
-    if (found < 0)
+    bool found = false;
+    for (int i = 0; i < world.num_objects(); ++i) found = found || world.object(i).spec.name == name;
+    if (!found)
       throw Error("the policy tracks object '" + name + "', which task '" + env.options().task + "' does not have",
                   ErrorContext{"", {}, "objects", "deploy on the task the policy was trained on"});
-    object_ids_[name] = static_cast<uint8_t>(found + 1);
   }
   policy_.reset(seed);
   if (auto* attached = dynamic_cast<SimAttachedPolicy*>(&policy_)) attached->attach(env);
@@ -115,12 +114,17 @@ void DeployRuntime::feed_tracker(const sim::Observation& obs) {
     const auto pinhole = geometry::PinholeCamera::from_K(cam.camera.K(), cam.camera.width, cam.camera.height);
     std::vector<perception::TrackQuery> queries;
     if (spec_.tracker.kind != perception::TrackerKind::kEndEffector) {
-      if (cam.exact.ids.empty())
-        throw Error("the observation has no id image to select objects from", ErrorContext{"", obs.frame, "objects", {}});
+      // The simulator's ground-truth segmentation stands in for the paper's SAM-2 clicks: the
+      // masks `sim record` writes as masks/<object>.png, taken from this frame.
+      if (&cam != &obs.cameras.front())
+        throw Error("objects are selected in the global camera; the policy's camera is '" + cam.camera.serial + "'",
+                    ErrorContext{"", obs.frame, "camera", "track in the global camera (750612070851)"});
+      const auto masks = sim::ground_truth_masks(obs, *env_);
       perception::SamplingOptions sampling = spec_.sampling;  // as run_track_stage: method, seed, erosion
       sampling.points_per_object = spec_.points_per_object;
       for (const std::string& name : spec_.objects) {
-        cv::Mat mask = cam.exact.ids == object_ids_.at(name);  // 255 on the object, as masks/<object>.png
+        const auto it = std::find_if(masks.begin(), masks.end(), [&](const auto& m) { return m.first == name; });
+        const cv::Mat& mask = it->second;  // present: checked in reset()
         if (cv::countNonZero(mask) == 0)
           throw Error("object '" + name + "' is not visible on the first tracked frame",
                       ErrorContext{"", obs.frame, "objects",

@@ -10,7 +10,6 @@
 //   4. passes the result through the safety filter and the observation watchdog (safety.hpp).
 #pragma once
 
-#include <map>
 #include <memory>
 #include <optional>
 
@@ -80,7 +79,7 @@ class DeployRuntime : public sim::Policy {
   const PolicySpec spec_;
   RuntimeOptions options_;
   SafetyOptions safety_options_;
-  std::map<std::string, uint8_t> object_ids_;  // render id of each tracked object
+  sim::SimEnv* env_ = nullptr;  // for the first frame's ground-truth masks
   std::unique_ptr<TrackRunner> tracker_;
   int64_t first_tracked_frame_ = -1;
   TemporalEnsemble ensemble_;
