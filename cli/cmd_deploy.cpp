@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "cli/cli_common.hpp"
+#include "libcore/runtime/bundle_policy.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/runtime/deploy.hpp"
 #include "libcore/runtime/scripted_policy.hpp"
@@ -38,10 +39,7 @@ int usage(const DeployArgs& a, const std::string& message) {
 std::unique_ptr<runtime::ChunkPolicy> make_policy(const DeployArgs& a) {
   if (a.scripted == "expert")
     return std::make_unique<runtime::ExpertChunkPolicy>(runtime::expert_policy_spec(a.options.task, a.width, a.height));
-  // ---- BUNDLE LOADER PLUG-IN: the single call site for exported bundles. ----
-  // return policy::load_bundle_policy(a.bundle);   (libcore/policy/bundle.hpp)
-  throw Error("loading exported bundles is not wired into deploy yet", ErrorContext{a.bundle, {}, "BUNDLE",
-                                                                                      "use --scripted expert for now"});
+  return runtime::load_bundle_policy(a.bundle);
 }
 
 int run_compare(const DeployArgs& a) {
