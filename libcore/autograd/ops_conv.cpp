@@ -109,7 +109,12 @@ void im2col(const Geometry& g, const T* x, T* col) {
           for (int64_t j = 0; j < g.KW; ++j, row += g.C) {
             const int64_t w = ow * g.SW - g.PW + j;
             if (h >= 0 && h < g.H && w >= 0 && w < g.W) {
-              std::copy_n(x + ((n * g.H + h) * g.W + w) * g.C, g.C, row);
+              const T* src = x + ((n * g.H + h) * g.W + w) * g.C;
+              if (g.C < 16) {  // a few channels (an RGB input): no memcpy call per tap
+                for (int64_t c = 0; c < g.C; ++c) row[c] = src[c];
+              } else {
+                std::copy_n(src, g.C, row);
+              }
             } else {
               std::fill_n(row, g.C, T(0));
             }
