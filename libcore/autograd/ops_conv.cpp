@@ -215,12 +215,14 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
       }
       if (has_bias) {
         write_grad<T>(n, 2, Shape{O}, [&](T* db, bool acc) {
-          for (int64_t o = 0; o < O; ++o) {
-            T s = 0;
-            const T* row = pgt + o * g.N * P;
-            for (int64_t i = 0; i < g.N * P; ++i) s += row[i];
-            db[o] = acc ? db[o] + s : s;
-          }
+          parallel_for(O, 1, [&](int64_t lo, int64_t hi) {
+            for (int64_t o = lo; o < hi; ++o) {
+              T s = 0;
+              const T* row = pgt + o * g.N * P;
+              for (int64_t i = 0; i < g.N * P; ++i) s += row[i];
+              db[o] = acc ? db[o] + s : s;
+            }
+          });
         });
       }
       if (n.needs(0)) {

@@ -1,5 +1,7 @@
 // Matrix products: matmul (plain and batched) and the fused linear layer. All GEMMs go through
 // Eigen (parallel.hpp); transposes are GEMM flags, never materialised copies.
+#include <algorithm>
+
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
 
@@ -124,11 +126,15 @@ Var linear(const Var& x, const Var& weight, const Var& bias) {
           });
           if (has_bias) {
             write_grad<T>(n, 2, Shape{out_f}, [&](T* db, bool acc) {
-              if (!acc) std::fill_n(db, out_f, T(0));
-              for (int64_t r = 0; r < rows; ++r) {
-                const T* row = pg + r * out_f;
-                for (int64_t j = 0; j < out_f; ++j) db[j] += row[j];
-              }
+              // Column ranges in parallel; each column still sums its rows in order.
+              const int64_t grain = std::max<int64_t>(16, kElementwiseGrain / (rows + 1));
+              parallel_for(out_f, grain, [&](int64_t lo, int64_t hi) {
+                if (!acc) std::fill(db + lo, db + hi, T(0));
+                for (int64_t r = 0; r < rows; ++r) {
+                  const T* row = pg + r * out_f;
+                  for (int64_t j = lo; j < hi; ++j) db[j] += row[j];
+                }
+              });
             });
           }
         });
