@@ -1,5 +1,6 @@
 // Matrix products: matmul (plain and batched) and the fused linear layer. All GEMMs go through
-// Eigen (parallel.hpp); transposes are GEMM flags, never materialised copies.
+// gemm() (parallel.hpp: histpol's float32 kernel, Eigen for float64); transposes are GEMM
+// flags, never materialised copies.
 #include <algorithm>
 
 #include "libcore/autograd/ops.hpp"
@@ -8,7 +9,7 @@
 namespace histpol::ag {
 namespace {
 
-// Small per-batch GEMMs are spread over threads by batch; large ones let Eigen split each.
+// Small per-batch GEMMs are spread over threads by batch; large ones let gemm() split each.
 constexpr int64_t kSmallGemmFlops = 2 * 96 * 96 * 96;
 
 template <class T, class F>

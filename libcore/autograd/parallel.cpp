@@ -1,5 +1,5 @@
-// The worker pool, parallel_for, and GEMM as independent single-threaded Eigen products on
-// row-major blocks.
+// The worker pool, parallel_for, and GEMM as independent single-threaded products on row-major
+// blocks (histpol's float32 kernel, gemm_kernel.hpp; Eigen for float64 and as the fallback).
 #include "libcore/autograd/parallel.hpp"
 
 #include "libcore/autograd/gemm_kernel.hpp"
