@@ -11,6 +11,7 @@
 #include "libcore/base/error.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/nn/state_dict.hpp"
+#include "libcore/runtime/bundle_policy.hpp"
 #include "tests/trainers/train_fixture.hpp"
 #include "trainers/src/train.hpp"
 
@@ -21,6 +22,8 @@ namespace fs = std::filesystem;
 struct Exported {
   fs::path run, bundle;
 };
+
+}  // namespace
 
 const Exported& exported() {
   static const Exported e = [] {
@@ -40,6 +43,8 @@ const Exported& exported() {
   }();
   return e;
 }
+
+namespace {
 
 std::string load_error(const fs::path& bundle) {
   try {
@@ -142,3 +147,37 @@ TEST(Export, UnfinishedRunsCannotBeExported) {
 
 }  // namespace
 }  // namespace histpol::policy
+
+namespace histpol::runtime {
+namespace {
+namespace fs = std::filesystem;
+
+// The deploy runtime's view of a bundle: the manifest as its PolicySpec, and predictions through
+// the streaming track encoder equal to the network's own full-history forward pass.
+TEST(BundlePolicy, SpecAndStreamingPredictionsMatchTheBundle) {
+  const fs::path dir = policy::exported().bundle;
+  const std::unique_ptr<ChunkPolicy> deployed = load_bundle_policy(dir);
+  const PolicySpec& spec = deployed->spec();
+  const policy::Bundle b = policy::load_bundle(dir);
+  EXPECT_EQ(spec.policy, "hist-act");
+  EXPECT_EQ(spec.horizon, b.config.horizon);
+  EXPECT_EQ(spec.objects, b.objects);
+  EXPECT_EQ(spec.image_width, 32);
+  EXPECT_EQ(spec.camera_serial, "750612070851");
+  EXPECT_TRUE(spec.uses_tracks);
+  EXPECT_TRUE((spec.safety.workspace_min.array() >= b.workspace_min.array()).all());
+  EXPECT_TRUE((spec.safety.workspace_max.array() <= b.workspace_max.array()).all());
+  const auto ds = dataset::TrackDataset::open(test::tiny_dataset());
+  deployed->reset(0);
+  // Growing histories of one episode, as a trial queries them.
+  for (int64_t frame = 2; frame < 29; frame += 3) {
+    const dataset::Sample s = ds.sample_at("ep_a", frame, 0);
+    const std::vector<float> streamed = deployed->predict(s);
+    const std::vector<double> full = b.model->predict(policy::collate({s}, b.config, false), 0).to_vector();
+    ASSERT_EQ(streamed.size(), full.size());
+    for (size_t i = 0; i < full.size(); ++i) ASSERT_NEAR(streamed[i], full[i], 1e-4) << "frame " << frame;
+  }
+}
+
+}  // namespace
+}  // namespace histpol::runtime
