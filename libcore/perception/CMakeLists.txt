@@ -5,6 +5,7 @@ find_package(Ceres REQUIRED)
 find_package(PCL 1.12 REQUIRED COMPONENTS common kdtree search sample_consensus segmentation filters)
 add_library(histpol_perception
   rigid_fit.cpp
+  depth_fit.cpp
   point_sampling.cpp
   object_selection.cpp
   auto_objects.cpp

@@ -10,6 +10,8 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "libcore/base/error.hpp"
+#include "libcore/base/pose.hpp"
+#include "libcore/perception/depth_fit.hpp"
 
 namespace histpol::perception {
 namespace {
@@ -32,6 +34,11 @@ struct ObjectState {
   // Re-detection: ORB descriptors of first-frame keypoints with their frame-0 base positions.
   cv::Mat descriptors;
   std::vector<Eigen::Vector3d> descriptor_model;
+  SurfaceModel surface;  // dense first-frame surface for depth scoring and ICP
+  // Held by the gripper: it moved with the end effector in the last frames, so it keeps moving
+  // with it while the gripper hides it.
+  int attach_votes = 0;
+  bool attached = false;
 };
 
 double depth_at(const cv::Mat& depth, double u, double v, double scale) {
@@ -84,6 +91,19 @@ struct OnlineTracker::State {
   std::vector<ObjectState> objects;
   std::vector<cv::Mat> prev_pyramid;
   int frames = 0;
+  Eigen::Matrix4d prev_tcp = Eigen::Matrix4d::Identity();
+  bool prev_tcp_valid = false;
+  Eigen::Matrix4d tcp_motion = Eigen::Matrix4d::Identity();  // this frame's end-effector motion
+  bool tcp_moved = false;
+
+  const DepthView* view = nullptr;  // the current frame's depth, during update()
+
+  // How well a pose explains the depth image: surface points that agree with the measured depth
+  // minus those where the camera sees through the predicted surface.
+  int depth_support(const ObjectState& o, const Eigen::Matrix4d& T) const {
+    const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);
+    return d.support - d.through;
+  }
 
   Eigen::Vector3d lift(const cv::Point2f& p, double z, const Eigen::Matrix4d& T_base_cam) const {
     return geometry::transform_point(T_base_cam, cam.backproject(p.x, p.y, z));
@@ -97,8 +117,42 @@ struct OnlineTracker::State {
     return pyr;
   }
 
+  // Votes for "held by the gripper": the object's fitted motion matches the end effector's.
+  void update_attachment(ObjectState& o, const Eigen::Matrix4d& T_new, bool fitted) const {
+    if (!opt.gripper_hypothesis) return;
+    const Eigen::Vector3d c = geometry::transform_point(o.T, o.surface.centroid);
+    const Eigen::Vector3d moved = geometry::transform_point(T_new, o.surface.centroid) - c;
+    const Eigen::Vector3d with_gripper = geometry::transform_point(tcp_motion, c) - c;
+    if (!tcp_moved || with_gripper.norm() < 0.004) return;  // no evidence either way
+    if (fitted && (moved - with_gripper).norm() < 0.3 * with_gripper.norm() + 0.003) {
+      o.attach_votes = std::min(o.attach_votes + 1, 3);
+    } else if (fitted) {
+      o.attach_votes = 0;
+    }
+    o.attached = o.attach_votes >= 2;
+  }
+
+  DepthAlignOptions icp_options() const {
+    DepthAlignOptions a;
+    a.iterations = opt.icp_iterations;
+    return a;
+  }
+  // The depth shows the object gone from its last pose (the camera sees through it there), so a
+  // depth-only fit elsewhere is not a slide along an ambiguous surface.
+  bool departed(const ObjectState& o) const {
+    const DepthScore d = score_pose(o.surface, o.T, *view, opt.departure_m);
+    return d.through >= std::max(3, d.in_view / 10);
+  }
+  // The prediction moves the object noticeably (more than the noise of holding still).
+  static bool moving_prediction(const Eigen::Matrix4d& T_hold, const Eigen::Matrix4d& T_pred) {
+    const Eigen::Matrix4d D = T_pred * rigid_inverse(T_hold);
+    return D.topRightCorner<3, 1>().norm() > 0.003 || Eigen::AngleAxisd(Eigen::Matrix3d(D.topLeftCorner<3, 3>())).angle() > 0.03;
+  }
+
   void anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f);
   void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed);
+  cv::Mat explained_pixels(const ObjectState& self, const TrackerFrame& f) const;
+  void place(ObjectState& o, const Eigen::Matrix4d& T, const Eigen::Matrix4d& velocity, const TrackerFrame& f);
   cv::Ptr<cv::ORB> orb = cv::ORB::create(500);
   int detected_frame = -1;                   // the frame `frame_keypoints` belong to
   std::vector<cv::KeyPoint> frame_keypoints;
@@ -217,21 +271,57 @@ struct OnlineTracker::State {
     Eigen::Matrix4d T_new = o.T;
     std::vector<uint8_t> inlier(model.size(), 0);
     bool fitted = false;
+    auto correspondences = [&](const Eigen::Matrix4d& T, std::vector<Eigen::Vector3d>& m2, std::vector<Eigen::Vector3d>& o2) {
+      for (size_t j = 0; j < model.size(); ++j)
+        if ((geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
+    };
     if (best_count >= opt.min_inliers && best_count * 10 >= n * 3) {
       std::vector<Eigen::Vector3d> m2, o2;
-      for (size_t j = 0; j < model.size(); ++j)
-        if ((geometry::transform_point(best, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
+      correspondences(best, m2, o2);
       T_new = fit_rigid(m2, o2, best, opt.fit).T;
+      fitted = true;
+      if (opt.depth_icp) {
+        T_new = align_to_depth(o.surface, T_new, *view, m2, o2, icp_options()).T;
+        // The depth vetoes a fit that puts the object where the camera sees through it (points
+        // looked up on whatever now lies behind a departed object agree by chance).
+        const DepthScore d = score_pose(o.surface, T_new, *view, opt.inlier_m);
+        if (d.through > d.support && d.through >= opt.depth_min_support) fitted = false, T_new = o.T;
+      }
+    }
+    if (!fitted && opt.depth_icp && moving_prediction(o.T, T_pred) && departed(o)) {
+      // Lucas-Kanade lost the consensus but the depth may still show the object where it was
+      // predicted to move (a fast in-gripper rotation): accept the prediction when the depth
+      // confirms it.
+      std::vector<Eigen::Vector3d> m2, o2;
+      correspondences(T_pred, m2, o2);
+      const Eigen::Matrix4d T = align_to_depth(o.surface, T_pred, *view, m2, o2, icp_options()).T;
+      const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);
+      if (d.support >= std::max(opt.depth_min_support, static_cast<int>(opt.depth_min_fraction * d.in_view)) &&
+          4 * d.through <= d.support)
+        T_new = T, fitted = true, moving = true;
+    }
+    if (fitted) {
       for (size_t j = 0; j < model.size(); ++j)
         inlier[j] = (geometry::transform_point(T_new, model[j]) - observed[j]).norm() < opt.inlier_m;
       const double step = (geometry::transform_point(T_new, o.model[0]) - geometry::transform_point(o.T, o.model[0])).norm();
       fitted = step < opt.max_step_m;
     }
-    if (!fitted) {
+    bool carried = false;
+    if (!fitted && o.attached && tcp_moved) {
+      // Hidden in the gripper: it moves with the end effector; seen when the depth agrees.
+      T_new = T_pred;
+      const DepthScore d = score_pose(o.surface, T_new, *view, opt.inlier_m);
+      carried = true;
+      fitted = d.support >= opt.depth_min_support && 4 * d.through <= d.support;
+      moving = true;
+    }
+    if (!fitted && !carried) {
       // Occluded or ambiguous: hold the last pose rather than extrapolate into the unknown.
       T_new = o.T;
       std::fill(inlier.begin(), inlier.end(), 0);
     }
+    if (!fitted) std::fill(inlier.begin(), inlier.end(), 0);
+    update_attachment(o, T_new, fitted || carried);
     o.lost_frames = fitted ? 0 : o.lost_frames + 1;
     o.velocity = fitted && moving ? damped(Eigen::Matrix4d(T_new * rigid_inverse(o.T)), opt.velocity_damping)
                                   : Eigen::Matrix4d::Identity();
@@ -264,9 +354,17 @@ void OnlineTracker::State::redetect(ObjectState& o, const cv::Mat& gray, const T
     detected_frame = frames;
   }
   if (frame_descriptors.empty()) return;
+  // Pixels the other tracked objects explain are not candidates: identical objects (the Guess
+  // boxes and lids) would otherwise re-detect this one on its twin.
+  const cv::Mat explained = explained_pixels(o, f);
   cv::BFMatcher matcher(cv::NORM_HAMMING);
   std::vector<std::vector<cv::DMatch>> knn;
-  matcher.knnMatch(o.descriptors, frame_descriptors, knn, 2);
+  cv::Mat candidates(frame_descriptors.rows, 1, CV_8U);
+  for (int i = 0; i < frame_descriptors.rows; ++i) {
+    const cv::Point2f p = frame_keypoints[static_cast<size_t>(i)].pt;
+    candidates.at<uint8_t>(i) = explained.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x)) ? 0 : 1;
+  }
+  matcher.knnMatch(o.descriptors, frame_descriptors, knn, 2, cv::repeat(candidates.t(), o.descriptors.rows, 1));
   std::vector<Eigen::Vector3d> model, observed;
   for (const auto& m : knn) {
     if (m.size() < 2 || m[0].distance > 0.8f * m[1].distance) continue;
@@ -295,8 +393,15 @@ void OnlineTracker::State::redetect(ObjectState& o, const cv::Mat& gray, const T
   std::vector<Eigen::Vector3d> m2, o2;
   for (size_t j = 0; j < model.size(); ++j)
     if ((geometry::transform_point(best, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
-  o.T = fit_rigid(m2, o2, best, opt.fit).T;
-  o.velocity = Eigen::Matrix4d::Identity();
+  place(o, fit_rigid(m2, o2, best, opt.fit).T, Eigen::Matrix4d::Identity(), f);
+}
+
+// Re-acquires a found object at pose T: its points are re-seeded at their projections and
+// followed where the depth agrees.
+void OnlineTracker::State::place(ObjectState& o, const Eigen::Matrix4d& T, const Eigen::Matrix4d& velocity,
+                                 const TrackerFrame& f) {
+  o.T = T;
+  o.velocity = velocity;
   o.lost_frames = 0;
   o.key_pyramid.reset();  // the next frame starts a new keyframe
   const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
@@ -310,6 +415,28 @@ void OnlineTracker::State::redetect(ObjectState& o, const cv::Mat& gray, const T
     const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
     o.locked[i] = d > 0 && std::abs(d - Xc.z()) < opt.inlier_m;
   }
+}
+
+// Pixels covered by the other objects that are currently tracked: their surface points that the
+// depth confirms, each widened to a disk the size of the model's sampling step.
+cv::Mat OnlineTracker::State::explained_pixels(const ObjectState& self, const TrackerFrame& f) const {
+  cv::Mat mask = cv::Mat::zeros(cam.height, cam.width, CV_8U);
+  const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+  for (const ObjectState& other : objects) {
+    if (&other == &self || other.lost_frames > 0) continue;
+    const Eigen::Matrix4d M = T_cam_base * other.T;
+    const int radius = std::max(3, static_cast<int>(std::sqrt(1.5 * cam.width * cam.height / 1e4)));
+    for (const Eigen::Vector3d& m : other.surface.points) {
+      const Eigen::Vector3d Xc = geometry::transform_point(M, m);
+      if (Xc.z() <= 0) continue;
+      const Eigen::Vector2d uv = cam.project(Xc);
+      if (!cam.in_image(uv)) continue;
+      const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
+      if (d <= 0 || std::abs(d - Xc.z()) > opt.inlier_m) continue;
+      cv::circle(mask, {static_cast<int>(uv.x() + 0.5), static_cast<int>(uv.y() + 0.5)}, radius, 255, cv::FILLED);
+    }
+  }
+  return mask;
 }
 
 void OnlineTracker::State::anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f) {
@@ -421,6 +548,10 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
       o.locked.push_back(1);
     }
     o.last_2d_points.assign(o.model.begin(), o.model.begin() + o.num_queries);
+    if (s.opt.kind == TrackerKind::k3d) {
+      const DepthView view{f.depth, s.depth_scale, s.cam, f.T_base_cam, rigid_inverse(f.T_base_cam)};
+      o.surface = build_surface_model(q.mask, view, s.opt.surface_points);
+    }
     if (s.opt.kind == TrackerKind::k3d && s.opt.redetect_every > 0) {
       std::vector<cv::KeyPoint> keypoints;
       cv::Mat descriptors;
@@ -450,6 +581,8 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
   if (s.opt.kind == TrackerKind::kEndEffector) return s.output(f);
   const std::vector<cv::Mat> cur = s.pyramid(f.color_bgr);
   const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+  const DepthView view{f.depth, s.depth_scale, s.cam, f.T_base_cam, T_cam_base};
+  s.view = &view;
   // One batched Lucas-Kanade call for the points each object followed in the previous frame.
   // A point that was hidden has no trustworthy patch in the previous frame (it showed the
   // occluder), so it is looked for at its predicted position instead: it is re-acquired when
@@ -460,9 +593,35 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
   std::vector<size_t> lk_index;
   std::vector<uint8_t> predicted_hidden, was_followed;
   std::vector<Eigen::Matrix4d> predicted(s.objects.size());
+  // The end effector's motion since the last frame: an object in the gripper moves with it.
+  const bool tcp_valid = s.opt.gripper_hypothesis && std::abs(quaternion_norm(f.tcp) - 1) < 0.1;
+  s.tcp_motion = Eigen::Matrix4d::Identity();
+  if (tcp_valid) {
+    const Eigen::Matrix4d tcp = pose7_to_matrix(f.tcp);
+    if (s.prev_tcp_valid) s.tcp_motion = tcp * rigid_inverse(s.prev_tcp);
+    s.prev_tcp = tcp;
+  }
+  s.tcp_moved = s.prev_tcp_valid && tcp_valid &&
+                (s.tcp_motion.topRightCorner<3, 1>().norm() > 0.002 ||
+                 Eigen::AngleAxisd(Eigen::Matrix3d(s.tcp_motion.topLeftCorner<3, 3>())).angle() > 0.02);
+  s.prev_tcp_valid = tcp_valid;
   for (size_t k = 0; k < s.objects.size(); ++k) {
     ObjectState& o = s.objects[k];
     predicted[k] = o.velocity * o.T;  // constant (damped) velocity
+    if (s.opt.kind == TrackerKind::k3d && s.tcp_moved) {
+      // Prediction candidates judged on the depth image: keep moving as before, or move with the
+      // gripper (a held object rotates with it faster than Lucas-Kanade can follow). A held
+      // object stays with the gripper until the depth shows it left behind (released).
+      // Switching needs the depth to contradict the current prediction (it sees through it):
+      // a thin object lying flat agrees with the depth wherever it slides in its plane.
+      const Eigen::Matrix4d with_gripper = s.tcp_motion * o.T;
+      const int keep = s.depth_support(o, predicted[k]);
+      const int keep_through = score_pose(o.surface, predicted[k], view, s.opt.departure_m).through;
+      const int grip = s.depth_support(o, with_gripper);
+      const int margin = std::max<int>(3, static_cast<int>(o.surface.points.size()) / 10);
+      if (o.attached && keep > grip + margin) o.attached = false, o.attach_votes = 0;
+      if (o.attached || (grip > keep + margin && keep_through >= std::max(3, margin / 3))) predicted[k] = with_gripper;
+    }
     for (size_t i = 0; i < o.px.size(); ++i) {
       cv::Point2f guess = o.px[i];
       uint8_t hidden = 0, seen = 1;
@@ -528,6 +687,7 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
     }
   }
   s.prev_pyramid = cur;
+  s.view = nullptr;
   return s.output(f);
 }
 

@@ -44,6 +44,13 @@ struct TrackerOptions {
   bool keyframe_anchoring = true;   // also match against the last keyframe (removes drift)
   int redetect_every = 3;           // search the whole frame for a lost object every N frames (0: never)
   int redetect_min_inliers = 8;
+  bool gripper_hypothesis = true;   // predict held objects with the end effector's motion (TCP pose)
+  bool depth_icp = true;            // refine each object's pose by point-to-plane ICP on the depth
+  int surface_points = 120;         // dense first-frame surface samples per object for the depth fit
+  int icp_iterations = 5;
+  double departure_m = 0.005;       // depth this much beyond a pose shows the object has left it
+  int depth_min_support = 10;       // a depth-only fit needs this many agreeing surface points ...
+  double depth_min_fraction = 0.25; // ... and this share of its front-facing surface in view (occluders included)
   RigidFitOptions fit;
   std::vector<Eigen::Vector3d> ee_points_tcp = {{0, 0, 0}, {0, 0.03, 0}, {0, -0.03, 0}, {0, 0, -0.05}, {0, 0, -0.1}};
 };

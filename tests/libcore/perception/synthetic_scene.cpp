@@ -63,8 +63,9 @@ Eigen::Matrix4d SyntheticScene::T_base_cam() const {
 Eigen::Matrix4d SyntheticScene::plate_pose(int frame) const {
   const double s = frame / static_cast<double>(frames - 1);
   Pose7 p;
-  const double yaw = 0.5 * s;
-  p << 0.6 + 0.05 * s, -0.08 + 0.16 * s, kPlateHeight, std::cos(yaw / 2), 0, 0, std::sin(yaw / 2);
+  const double zig = shake_m * std::sin(1.9 * frame);  // reverses almost every frame
+  const double yaw = 0.5 * s + 4 * zig;
+  p << 0.6 + 0.05 * s + zig, -0.08 + 0.16 * s, kPlateHeight, std::cos(yaw / 2), 0, 0, std::sin(yaw / 2);
   return pose7_to_matrix(p);
 }
 

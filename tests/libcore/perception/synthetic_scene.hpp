@@ -13,6 +13,7 @@ namespace histpol::test {
 struct SyntheticScene {
   int width = 320, height = 240, frames = 40;
   int occlusion_begin = 14, occlusion_end = 22;  // frames during which the bar covers the plate
+  double shake_m = 0;                            // zig-zag added to the slide (a jerky held object)
   geometry::PinholeCamera camera() const;
   Eigen::Matrix4d T_base_cam() const;            // looks down at the table from the front
   Eigen::Matrix4d plate_pose(int frame) const;   // plate frame -> base

@@ -20,9 +20,11 @@ struct RunResult {
   std::vector<FrameTracks> frames;
 };
 
-RunResult run(TrackerKind kind, const test::SyntheticScene& scene) {
+// `held`: the plate is in the gripper (the TCP pose follows it); `gripper`: the tracker uses it.
+RunResult run(TrackerKind kind, const test::SyntheticScene& scene, bool held = false, bool gripper = true) {
   TrackerOptions opt;
   opt.kind = kind;
+  opt.gripper_hypothesis = gripper;
   OnlineTracker tracker(opt, scene.camera(), 1000.0);
   cv::Mat color, depth, mask;
   scene.render(0, color, depth, &mask);
@@ -37,6 +39,7 @@ RunResult run(TrackerKind kind, const test::SyntheticScene& scene) {
     if (f > 0) scene.render(f, color, depth);
     Pose7 tcp;
     tcp << 0.5, 0, 0.3, 1, 0, 0, 0;
+    if (held) tcp = matrix_to_pose7(scene.plate_pose(f) * pose7_to_matrix(tcp));
     const TrackerFrame frame{color, depth, scene.T_base_cam(), tcp};
     r.frames.push_back(f == 0 ? tracker.start(frame, {{"plate", mask, px}}) : tracker.update(frame));
     if (kind == TrackerKind::kEndEffector) continue;
@@ -63,6 +66,17 @@ TEST(Tracker, FollowsAMovingObjectThroughAnOcclusionAndReacquiresIt) {
   EXPECT_GE(r.within_2cm, 0.9) << "visible points within 2 cm";
   EXPECT_GE(r.occluded_flagged, 0.8) << "points under the bar are flagged invisible";
   EXPECT_GE(r.reacquired, 0.9) << "points are visible again once the bar has passed";
+}
+
+TEST(Tracker, HeldObjectFollowsTheGripperThroughJerkyMotion) {
+  // The plate jerks back and forth (constant velocity mispredicts every frame) and is covered:
+  // held in the gripper, the end effector's motion carries its prediction.
+  test::SyntheticScene scene;
+  scene.shake_m = 0.03;
+  const RunResult with = run(TrackerKind::k3d, scene, true, true);
+  const RunResult without = run(TrackerKind::k3d, scene, true, false);
+  EXPECT_GE(with.within_2cm, 0.9) << "without the gripper's motion: " << without.within_2cm;
+  EXPECT_GT(with.within_2cm, without.within_2cm + 0.3);
 }
 
 TEST(Tracker, TwoDimensionalAblationLosesPointsUnderOcclusion) {
