@@ -88,7 +88,7 @@ void register_sim(CLI::App& root, CommandList& commands) {
   rec->add_option("--episodes", a->record.episodes, "Number of episodes")->check(CLI::Range(1, 100000))->capture_default_str();
   rec->add_option("--seed", a->record.seed, "Seed of episode 0 (episode k uses seed + k)")->capture_default_str();
   rec->add_option("--out", a->record.out, "Output folder (calib/, train/, ground_truth/)")->required();
-  rec->add_option("--threads", a->record.threads, "Episodes recorded in parallel (0: all cores)")->check(CLI::Range(0, 256))->capture_default_str();
+  rec->add_option("--threads", a->record.threads, "Episodes recorded in parallel (0: twice the cores)")->check(CLI::Range(0, 256))->capture_default_str();
   rec->add_flag("--depth-noise", a->record.depth_noise, "Add realistic depth artefacts");
   rec->add_flag("--random-decisions", a->record.random_decisions, "Choose uniformly at decision points (a chance baseline)");
   rec->add_flag("!--no-ground-truth", a->record.ground_truth, "Skip the ground_truth/ folder");

@@ -76,9 +76,17 @@ struct ClipVert {
 
 constexpr float kAmbient = 0.42f, kDiffuse = 0.58f;  // sum <= 1: no overflow clamp needed
 
+// Where triangles are drawn: the camera and its 1/z, BGR and id buffers.
+struct Target {
+  const CameraModel& cam;
+  float* inv_depth;
+  uint8_t* color;
+  uint8_t* ids;
+};
+
 // Fills one camera-space triangle (all z >= near).
-void fill_triangle(const CameraModel& cam, const ClipVert (&t)[3], float shade, const Texture& tex,
-                   uint8_t id, float* inv_depth, uint8_t* color, uint8_t* ids) {
+void fill_triangle(const Target& target, const ClipVert (&t)[3], float shade, const Texture& tex, uint8_t id) {
+  const CameraModel& cam = target.cam;
   const int W = cam.width, H = cam.height;
   double sx[3], sy[3], w[3], uw[3], vw[3];
   for (int k = 0; k < 3; ++k) {
@@ -138,9 +146,9 @@ void fill_triangle(const CameraModel& cam, const ClipVert (&t)[3], float shade, 
     float uv_u = static_cast<float>(u0 + ux * xa + uy * y);
     float uv_v = static_cast<float>(v0 + vx * xa + vy * y);
     const float fwx = static_cast<float>(wx), fux = static_cast<float>(ux), fvx = static_cast<float>(vx);
-    float* zrow = inv_depth + static_cast<size_t>(y) * W;
-    uint8_t* crow = color + static_cast<size_t>(y) * W * 3;
-    uint8_t* irow = ids + static_cast<size_t>(y) * W;
+    float* zrow = target.inv_depth + static_cast<size_t>(y) * W;
+    uint8_t* crow = target.color + static_cast<size_t>(y) * W * 3;
+    uint8_t* irow = target.ids + static_cast<size_t>(y) * W;
     for (int x = xa; x <= xe; ++x, wv += fwx, uv_u += fux, uv_v += fvx) {
       if (wv <= zrow[x]) continue;
       zrow[x] = wv;
@@ -149,10 +157,13 @@ void fill_triangle(const CameraModel& cam, const ClipVert (&t)[3], float shade, 
       const int iu = static_cast<int>(uv_u * z * tsize + 4096.0f * tsize) & tmask;
       const int iv = static_cast<int>(uv_v * z * tsize + 4096.0f * tsize) & tmask;
       const uint32_t texel = texels[iv * tsize + iu];
+      // Red and blue shaded with one multiply: each 8-bit channel times shade_i <= 256 fits in
+      // its 16-bit lane, so this equals shading the three channels one by one.
+      const uint32_t rb = (((texel & 0x00ff00ffU) * shade_i) >> 8) & 0x00ff00ffU;
       uint8_t* px = crow + 3 * x;
-      px[0] = static_cast<uint8_t>((((texel >> 16) & 0xff) * shade_i) >> 8);
+      px[0] = static_cast<uint8_t>(rb >> 16);
       px[1] = static_cast<uint8_t>((((texel >> 8) & 0xff) * shade_i) >> 8);
-      px[2] = static_cast<uint8_t>(((texel & 0xff) * shade_i) >> 8);
+      px[2] = static_cast<uint8_t>(rb);
       irow[x] = id;
     }
   }
@@ -173,6 +184,7 @@ void Renderer::render(const CameraModel& cam, const std::vector<RenderItem>& ite
   const Eigen::Vector3f light_cam =
       (T_cam_base.linear() * Vec3(0.35, 0.25, 1.0).normalized()).cast<float>();
   const float near_z = static_cast<float>(cam.near_m);
+  const Target target{cam, inv_depth_.ptr<float>(), out.color_bgr.ptr<uint8_t>(), out.ids.ptr<uint8_t>()};
 
   auto draw_mesh = [&](const Mesh& mesh, const Visual& vis, const Pose& T_base_obj, uint8_t id) {
     const Eigen::Matrix<float, 3, 4> M = (T_cam_base * T_base_obj).matrix().topRows<3>().cast<float>();
@@ -190,8 +202,7 @@ void Renderer::render(const CameraModel& cam, const std::vector<RenderItem>& ite
       const Texture& tex = *vis.textures[tri.tex];
       ClipVert in[3] = {{a, tri.uv[0], tri.uv[1]}, {b, tri.uv[2], tri.uv[3]}, {c, tri.uv[4], tri.uv[5]}};
       if (a.z() >= near_z && b.z() >= near_z && c.z() >= near_z) {
-        fill_triangle(cam, in, shade, tex, id, inv_depth_.ptr<float>(), out.color_bgr.ptr<uint8_t>(),
-                      out.ids.ptr<uint8_t>());
+        fill_triangle(target, in, shade, tex, id);
         continue;
       }
       // Sutherland-Hodgman against z = near: at most four vertices, drawn as a fan.
@@ -208,9 +219,8 @@ void Renderer::render(const CameraModel& cam, const std::vector<RenderItem>& ite
         }
       }
       for (int k = 1; k + 1 < n_poly; ++k) {
-        ClipVert t3[3] = {poly[0], poly[k], poly[k + 1]};
-        fill_triangle(cam, t3, shade, tex, id, inv_depth_.ptr<float>(), out.color_bgr.ptr<uint8_t>(),
-                      out.ids.ptr<uint8_t>());
+        const ClipVert t3[3] = {poly[0], poly[k], poly[k + 1]};
+        fill_triangle(target, t3, shade, tex, id);
       }
     }
   };
