@@ -149,6 +149,39 @@ TEST(Tasks, PouredContentsAreInvisible) {
   }
 }
 
+// Scooping and pouring are state changes: a scoop loads the shovel (its candies are drawn),
+// a dump over the bowl unloads it and adds one to the bowl's hidden count.
+TEST(Tasks, ScoopLoadsTheShovelAndEachDumpFillsTheBowl) {
+  SimOptions o;
+  o.task = "three_scoop";
+  SimEnv env(o);
+  env.reset(3);
+  Expert expert = env.make_expert();
+  const int shovel = env.world().find("shovel"), bowl = env.world().find("bowl");
+  ASSERT_GE(shovel, 0);
+  ASSERT_GE(bowl, 0);
+  int scoops = 0, dumps = 0;
+  while (!env.done()) {
+    env.step(expert.act(env.world()));
+    for (const Event& e : env.last_events()) {
+      if (e.type == EventType::Scoop) {
+        ++scoops;
+        EXPECT_TRUE(env.world().object(shovel).show_extra);
+      }
+      if (e.type == EventType::Dump) {
+        ++dumps;
+        EXPECT_EQ(e.other, bowl);
+        EXPECT_FALSE(env.world().object(shovel).show_extra);
+        EXPECT_EQ(env.world().object(bowl).contents, dumps);
+      }
+      EXPECT_NE(e.type, EventType::Spill);
+    }
+  }
+  EXPECT_EQ(scoops, 3);
+  EXPECT_EQ(dumps, 3);
+  EXPECT_TRUE(env.success());
+}
+
 TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
 
 }  // namespace
