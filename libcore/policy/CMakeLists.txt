@@ -8,6 +8,10 @@ add_library(histpol_policy
   cloud_encoder.cpp
   observation_tokens.cpp
   act_policy.cpp
+  diffusion_schedule.cpp
+  diffusion_unet.cpp
+  diffusion_head.cpp
+  diffusion_policy.cpp
   policy_factory.cpp
   bundle.cpp
   track_stream.cpp

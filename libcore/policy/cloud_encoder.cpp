@@ -1,14 +1,143 @@
-// Placeholder until the point-cloud encoder lands (hist-rise / rise are refused meanwhile).
+// The point-cloud encoder: voxel quantisation, cell grouping, a max-pooled point MLP per cell.
 #include "libcore/policy/cloud_encoder.hpp"
 
+#include <algorithm>
+#include <array>
+#include <cmath>
+
 #include "libcore/base/error.hpp"
+#include "libcore/nn/positional.hpp"
 
 namespace histpol::policy {
 
-CloudEncoder::CloudEncoder(const PolicyConfig& config) : config_(config) {
-  throw Error("the point-cloud policies (hist-rise, rise) are not available in this build");
+namespace {
+
+using Key = std::array<int64_t, 3>;
+
+// ImageNet statistics, as RISE normalises point colours (reference 1.3).
+constexpr double kMean[3] = {0.485, 0.456, 0.406};
+constexpr double kStd[3] = {0.229, 0.224, 0.225};
+constexpr int kFeatures = 6;
+
+int64_t floor_div(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+struct Cell {
+  Key key;
+  std::vector<std::array<double, kFeatures>> voxels;  // features of its quantised points
+};
+
+// Steps 1-3 of the header for one cloud of `n` points (rows of 6 doubles).
+std::vector<Cell> group_cloud(const std::vector<double>& pts, int64_t n, double voxel_m, int max_cells) {
+  // 1. Quantise: sort by voxel key, average runs of equal keys.
+  std::vector<std::pair<Key, int64_t>> keyed(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    Key k;
+    for (int a = 0; a < 3; ++a) k[a] = static_cast<int64_t>(std::floor(pts[i * 6 + a] / voxel_m));
+    keyed[static_cast<size_t>(i)] = {k, i};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  struct Voxel {
+    Key cell;
+    std::array<double, 6> mean;
+  };
+  std::vector<Voxel> voxels;
+  for (size_t i = 0; i < keyed.size();) {
+    size_t j = i;
+    std::array<double, 6> sum{};
+    for (; j < keyed.size() && keyed[j].first == keyed[i].first; ++j)
+      for (int a = 0; a < 6; ++a) sum[a] += pts[keyed[j].second * 6 + a];
+    Voxel v;
+    for (int a = 0; a < 3; ++a) v.cell[a] = floor_div(keyed[i].first[a], CloudEncoder::kCellVoxels);
+    for (int a = 0; a < 6; ++a) v.mean[a] = sum[a] / static_cast<double>(j - i);
+    voxels.push_back(v);
+    i = j;
+  }
+  // 2. Group voxels by cell (the voxel order above is lexicographic, so sort stably by cell).
+  std::stable_sort(voxels.begin(), voxels.end(), [](const Voxel& a, const Voxel& b) { return a.cell < b.cell; });
+  const double cell_m = voxel_m * CloudEncoder::kCellVoxels;
+  std::vector<Cell> cells;
+  for (const Voxel& v : voxels) {
+    if (cells.empty() || cells.back().key != v.cell) cells.push_back({v.cell, {}});
+    std::array<double, kFeatures> f;
+    for (int a = 0; a < 3; ++a) f[a] = (v.mean[a] - (static_cast<double>(v.cell[a]) + 0.5) * cell_m) / (cell_m / 2);
+    for (int a = 0; a < 3; ++a) f[3 + a] = (v.mean[3 + a] - kMean[a]) / kStd[a];
+    cells.back().voxels.push_back(f);
+  }
+  // 3. The most populated cells first; ties keep the cell order.
+  std::stable_sort(cells.begin(), cells.end(), [](const Cell& a, const Cell& b) { return a.voxels.size() > b.voxels.size(); });
+  if (static_cast<int>(cells.size()) > max_cells) cells.resize(static_cast<size_t>(max_cells));
+  return cells;
 }
 
-std::pair<Var, ag::Tensor> CloudEncoder::forward(const ag::Tensor&, const std::vector<int64_t>&) const { return {}; }
+}  // namespace
+
+CloudEncoder::CloudEncoder(const PolicyConfig& c)
+    : point_mlp({kFeatures, 64, c.d_model}, nn::Activation::kRelu), proj(c.d_model, c.d_model), config_(c) {
+  register_module("point_mlp", point_mlp);
+  register_module("proj", proj);
+}
+
+std::pair<Var, ag::Tensor> CloudEncoder::forward(const ag::Tensor& cloud, const std::vector<int64_t>& offsets) const {
+  if (offsets.size() < 2 || !cloud.defined() || cloud.ndim() != 2 || cloud.size(1) != 6 || offsets.back() > cloud.size(0))
+    throw Error("CloudEncoder: cloud " + (cloud.defined() ? ag::shape_str(cloud.shape()) : std::string("(none)")) +
+                " and offsets do not fit [P_total, 6] with B + 1 offsets");
+  const int64_t B = static_cast<int64_t>(offsets.size()) - 1, d = config_.d_model;
+  const ag::DType dtype = cloud.dtype();
+  const std::vector<double> all = cloud.to_vector();
+  std::vector<std::vector<Cell>> grouped(static_cast<size_t>(B));
+  int64_t M = 1, S = 1, Q = 0;
+  for (int64_t b = 0; b < B; ++b) {
+    const int64_t n = offsets[b + 1] - offsets[b];
+    std::vector<double> pts(all.begin() + offsets[b] * 6, all.begin() + offsets[b + 1] * 6);
+    grouped[b] = group_cloud(pts, n, config_.cloud_voxel_m, config_.max_cloud_tokens);
+    M = std::max<int64_t>(M, static_cast<int64_t>(grouped[b].size()));
+    for (const Cell& cell : grouped[b]) S = std::max<int64_t>(S, static_cast<int64_t>(cell.voxels.size())), Q += static_cast<int64_t>(cell.voxels.size());
+  }
+  // Voxel features [Q, 6]; slot (b, m, s) of the padded [B*M, S] layout reads row index[...].
+  std::vector<double> features;
+  features.reserve(static_cast<size_t>(std::max<int64_t>(Q, 1) * kFeatures));
+  std::vector<int64_t> index(static_cast<size_t>(B * M * S), 0);
+  ag::Tensor slot_pad = ag::Tensor::full({B * M, S, 1}, 1.0, ag::DType::kU8);
+  ag::Tensor padding = ag::Tensor::full({B, M}, 1.0, ag::DType::kU8);
+  std::vector<double> centres(static_cast<size_t>(B * M * 3), 0.0);
+  const double cell_m = config_.cloud_voxel_m * kCellVoxels;
+  int64_t row = 0;
+  for (int64_t b = 0; b < B; ++b)
+    for (size_t m = 0; m < grouped[b].size(); ++m) {
+      const Cell& cell = grouped[b][m];
+      const int64_t slot = b * M + static_cast<int64_t>(m);
+      padding.data<uint8_t>()[slot] = 0;
+      for (int a = 0; a < 3; ++a) centres[slot * 3 + a] = (static_cast<double>(cell.key[a]) + 0.5) * cell_m;
+      for (size_t s = 0; s < cell.voxels.size(); ++s, ++row) {
+        features.insert(features.end(), cell.voxels[s].begin(), cell.voxels[s].end());
+        index[slot * S + s] = row;
+        slot_pad.data<uint8_t>()[slot * S + static_cast<int64_t>(s)] = 0;
+      }
+    }
+  if (Q == 0) features.assign(kFeatures, 0.0);  // every cloud empty: one dummy row, all padding
+  const Var h = point_mlp.forward(Var(ag::Tensor::from_values({std::max<int64_t>(Q, 1), kFeatures}, features, dtype)));
+  Var cells = ag::reshape(ag::index_select(h, 0, ag::Tensor::from_indices({B * M * S}, index)), {B * M, S, d});
+  cells = ag::max(ag::masked_fill(cells, slot_pad, -1e30), 1);  // [B*M, d]: max over the cell's voxels
+  const ag::Tensor cell_pad = padding.reshape({B * M, 1});
+  cells = ag::masked_fill(cells, cell_pad, 0.0);  // padding cells: zeros, not -1e30
+  // The cell centre's sinusoidal encoding, in voxel units (RISE encodes voxel coordinates).
+  const int64_t d6 = d / 6 * 6;
+  ag::Tensor pos = ag::Tensor::zeros({B * M, d}, dtype);
+  if (d6 > 0) {
+    const ag::Tensor enc = nn::sinusoidal_encoding_3d(ag::Tensor::from_values({B * M, 3}, centres, ag::DType::kF64), d6,
+                                                      1.0 / config_.cloud_voxel_m);
+    for (int64_t i = 0; i < B * M; ++i) {
+      if (padding.data<uint8_t>()[i]) continue;
+      for (int64_t j = 0; j < d6; ++j) {
+        const double v = enc.data<double>()[i * d6 + j];
+        if (dtype == ag::DType::kF64) pos.data<double>()[i * d + j] = v;
+        else pos.data<float>()[i * d + j] = static_cast<float>(v);
+      }
+    }
+  }
+  Var tokens = proj.forward(cells) + Var(pos);
+  tokens = ag::masked_fill(tokens, cell_pad, 0.0);
+  return {ag::reshape(tokens, {B, M, d}), padding};
+}
 
 }  // namespace histpol::policy

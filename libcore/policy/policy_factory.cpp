@@ -1,13 +1,14 @@
 // make_policy: the six policies by name.
 #include "libcore/base/error.hpp"
 #include "libcore/policy/act_policy.hpp"
+#include "libcore/policy/diffusion_policy.hpp"
 
 namespace histpol::policy {
 
 std::unique_ptr<Policy> make_policy(const PolicyConfig& c) {
   c.validate();
   if (c.policy == "hist-act" || c.policy == "act") return std::make_unique<ActPolicy>(c);
-  throw Error("policy '" + c.policy + "' is not available in this build", ErrorContext{{}, {}, "policy", "use hist-act or act"});
+  return std::make_unique<DiffusionPolicy>(c);  // hist-dp, dp, hist-rise, rise
 }
 
 }  // namespace histpol::policy

@@ -1,0 +1,56 @@
+// HistDP / DP / HistRISE / RISE: tokens -> transformer -> readout -> diffusion head.
+#include "libcore/policy/diffusion_policy.hpp"
+
+#include <cstring>
+
+#include "libcore/base/error.hpp"
+#include "libcore/nn/init.hpp"
+
+namespace histpol::policy {
+
+namespace {
+
+nn::TransformerLayerOptions layer_options(const PolicyConfig& c) {
+  nn::TransformerLayerOptions o;
+  o.d_model = c.d_model;
+  o.nhead = c.heads;
+  o.dim_feedforward = c.ffn;
+  o.dropout = c.dropout;
+  return o;  // ReLU, post-norm: RISE's DETR transformer
+}
+
+}  // namespace
+
+DiffusionPolicy::DiffusionPolicy(const PolicyConfig& c)
+    : Policy(c), obs(c), encoder(layer_options(c), c.encoder_layers), head(c) {
+  if (!c.uses_diffusion()) throw Error("DiffusionPolicy: '" + c.policy + "' is not a diffusion policy");
+  register_module("obs", obs);
+  register_parameter("readout", readout, nn::init::normal({1, 1, c.d_model}, 0.0, 0.02));
+  register_module("encoder", encoder);
+  register_module("head", head);
+}
+
+Var DiffusionPolicy::condition(const Batch& b) const {
+  const Tokens t = obs.forward(b);
+  const int64_t B = b.size, L = t.tokens.size(1), d = config_.d_model;
+  const Var x = ag::concat({ag::expand(readout, {B, 1, d}), t.tokens}, 1);
+  ag::Tensor padding;
+  if (t.padding.defined()) {  // the readout token is never padding
+    padding = ag::Tensor::zeros({B, L + 1}, ag::DType::kU8);
+    for (int64_t i = 0; i < B; ++i)
+      std::memcpy(padding.data<uint8_t>() + i * (L + 1) + 1, t.padding.data<uint8_t>() + i * L, static_cast<size_t>(L));
+  }
+  return ag::reshape(ag::slice(encoder.forward(x, padding), 1, 0, 1), {B, d});
+}
+
+Var DiffusionPolicy::loss(const Batch& b) const {
+  if (!b.actions.defined()) throw Error("DiffusionPolicy::loss: the batch has no action targets");
+  return head.loss(condition(b), b.actions, b.seed);
+}
+
+ag::Tensor DiffusionPolicy::predict(const Batch& b, uint64_t seed) const {
+  ag::NoGradGuard no_grad;
+  return head.sample(condition(b), seed);
+}
+
+}  // namespace histpol::policy
