@@ -182,6 +182,24 @@ TEST(Tasks, ScoopLoadsTheShovelAndEachDumpFillsTheBowl) {
   EXPECT_TRUE(env.success());
 }
 
+// Like a teleoperator, the expert works at a different pace each episode, at 10 Hz by default.
+TEST(Tasks, ExpertSpeedVariesFromEpisodeToEpisode) {
+  SimOptions o;
+  o.task = "swap_easy";
+  EXPECT_DOUBLE_EQ(o.control_hz, 10.0);
+  SimEnv env(o);
+  double lo = 10, hi = 0;
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    env.reset(seed);
+    const double s = env.make_expert().speed_factor();
+    EXPECT_GE(s, 0.8);
+    EXPECT_LE(s, 1.25);
+    lo = std::min(lo, s);
+    hi = std::max(hi, s);
+  }
+  EXPECT_GT(hi - lo, 0.2);
+}
+
 TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
 
 }  // namespace
