@@ -3,13 +3,15 @@
 # ablation, scored against ground truth. Writes docs/results-tracking.json and prints the
 # markdown table for docs/results.md.
 #   bash scripts/track_experiment.sh [EPISODES_PER_TASK] [WORK_DIR]
+# HISTPOL_BUILD_DIR=DIR uses (and only builds the histpol target of) an existing build directory.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 episodes=${1:-3}
 work=${2:-$(mktemp -d)}
-bash scripts/build.sh >/dev/null
+build_dir=${HISTPOL_BUILD_DIR:-build}
+if [ "$build_dir" = build ]; then bash scripts/build.sh >/dev/null; else cmake --build "$build_dir" --target histpol >/dev/null; fi
 mkdir -p "$work"
-cp build/bin/histpol "$work/histpol"  # a private copy: rebuilding the tree mid-run cannot disturb it
+cp "$build_dir/bin/histpol" "$work/histpol"  # a private copy: rebuilding the tree mid-run cannot disturb it
 histpol=$work/histpol
 tasks="add_salt one_move three_scoop swap_easy swap_hard guess_easy guess_hard"
 for task in $tasks; do
@@ -30,7 +32,8 @@ for t in tasks:
     e3 = json.load(open(f"{work}/eval_{t}_3d.json"))["total"]
     e2 = json.load(open(f"{work}/eval_{t}_2d.json"))["total"]
     s3 = json.load(open(f"{work}/track_{t}_3d.json"))
-    dump[t] = {"3d": e3, "2d": e2, "track_3d": s3}
+    objects = json.load(open(f"{work}/eval_{t}_3d.json"))["by_object"]
+    dump[t] = {"3d": e3, "2d": e2, "track_3d": s3, "3d_by_object": objects}
     rows.append(f"| {t} | {100*e3['within_2cm']:.1f} | {100*e2['within_2cm']:.1f} | {100*e3['within_1cm']:.1f} | {100*e3['within_4cm']:.1f} | "
                 f"{100*e3['APD_3D']:.1f} / {100*e2['APD_3D']:.1f} | {100*e3['OA']:.1f} / {100*e2['OA']:.1f} | {100*e3['AJ_3D']:.1f} / {100*e2['AJ_3D']:.1f} |")
 print(f"{episodes} episodes per task, 640x480, default depth noise.\n")

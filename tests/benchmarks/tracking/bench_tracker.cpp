@@ -1,10 +1,13 @@
 // Online tracker update latency on a real store episode, frames decoded beforehand, one thread:
-//   bench_tracker STORE EPISODE GROUND_TRUTH_DIR [OBJECTS=6] [K=5] [FRAMES=200]
+//   bench_tracker STORE EPISODE GROUND_TRUTH_DIR [OBJECTS=6] [K=5] [FRAMES=200] [depth=0]
+// `depth=0` turns off the depth side (ICP, depth checks, gripper prediction) to measure its cost.
 // Objects come from the ground-truth masks, repeated cyclically to reach OBJECTS.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
+#include <string>
 
 #include "formats/store/store.hpp"
 #include "libcore/perception/object_selection.hpp"
@@ -36,19 +39,33 @@ int main(int argc, char** argv) {
     sampling.seed = static_cast<uint64_t>(n);
     queries.push_back({m.name + "_" + std::to_string(n), m.mask, perception::sample_points(m.mask, depths[0], sampling, m.name)});
   }
-  perception::OnlineTracker tracker({}, geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height), cam.depth_scale);
-  std::vector<double> ms;
+  perception::TrackerOptions options;
+  if (argc > 7 && std::string(argv[7]) == "depth=0") options.depth_icp = false, options.gripper_hypothesis = false;
+  perception::OnlineTracker tracker(options, geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height), cam.depth_scale);
+  // Thread CPU time as well as wall time: on a loaded machine the wall clock includes waiting.
+  auto cpu_ms = [] {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return t.tv_sec * 1e3 + t.tv_nsec * 1e-6;
+  };
+  std::vector<double> ms, cpu;
   for (int i = 0; i < frames; ++i) {
     const perception::TrackerFrame f{colors[static_cast<size_t>(i)], depths[static_cast<size_t>(i)], ep.T_base_cam(serial, i), ep.tcp_pose(i)};
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = cpu_ms();
     if (i == 0) tracker.start(f, queries);
     else tracker.update(f);
     if (i > 0) ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    if (i > 0) cpu.push_back(cpu_ms() - c0);
   }
   std::sort(ms.begin(), ms.end());
+  std::sort(cpu.begin(), cpu.end());
+  double cpu_mean = 0;
+  for (double v : cpu) cpu_mean += v / cpu.size();
   double mean = 0;
   for (double v : ms) mean += v / ms.size();
   std::printf("online update, %dx%d, %d objects x %d points, %zu frames: median %.2f ms, p90 %.2f ms, mean %.2f ms (%.0f frames/s)\n",
               cam.width, cam.height, objects, K, ms.size(), ms[ms.size() / 2], ms[ms.size() * 9 / 10], mean, 1000.0 / mean);
+  std::printf("  thread CPU time: median %.2f ms, p90 %.2f ms, mean %.2f ms\n", cpu[cpu.size() / 2], cpu[cpu.size() * 9 / 10], cpu_mean);
   return 0;
 }
