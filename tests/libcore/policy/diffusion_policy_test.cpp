@@ -1,7 +1,7 @@
 // HistDP / DP and HistRISE / RISE: the factory builds all six policies; predictions are
 // reproducible for a seed; and the point of the paper in miniature: two samples whose current
-// observations are identical but whose histories differ need different action chunks, and
-// HistRISE samples the right chunk for each.
+// observations are identical but whose histories differ need different action chunks: HistRISE
+// and HistDP sample the right chunk for each, DP samples either mode at random.
 #include <gtest/gtest.h>
 
 #include "libcore/nn/flat_parameters.hpp"
@@ -159,6 +159,25 @@ TEST(DiffusionPolicy, FactoryBuildsAllSixWithPyTorchNames) {
     EXPECT_EQ(has("obs.cloud_encoder.point_mlp.0.weight"), s.find("rise") != std::string::npos) << s;
     EXPECT_EQ(has("obs.image_encoder.stem.weight"), s.find("rise") == std::string::npos) << s;
   }
+}
+
+}  // namespace
+}  // namespace histpol::policy
+
+namespace histpol::policy {
+namespace {
+
+// HistDP against DP, as ActPolicy.HistoryDisambiguatesIdenticalObservations. HistDP's
+// conditioning is learned between 1500 and 3000 steps (HistRISE's by 1200), so this takes about
+// two minutes of CPU: run it with --gtest_also_run_disabled_tests.
+TEST(DiffusionPolicy, DISABLED_HistoryDisambiguatesIdenticalObservations) {
+  const ChunkScore hist = train_and_score("hist-dp", 3000), markov = train_and_score("dp", 3000);
+  EXPECT_EQ(hist.sign_hits, 1.0) << "HistDP samples the chunk its history calls for";
+  EXPECT_LT(hist.error, 0.1);
+  EXPECT_LE(markov.sign_hits, 0.75) << "DP sees one observation with two targets and picks a mode at random";
+  EXPECT_GT(markov.error, 0.25);
+  std::printf("HistDP: gripper error %.3f, right side %.0f%%; DP: %.3f, %.0f%%\n", hist.error, 100 * hist.sign_hits, markov.error,
+              100 * markov.sign_hits);
 }
 
 }  // namespace
