@@ -66,6 +66,15 @@ perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
   t.keyframe_anchoring = j.value("keyframe_anchoring", t.keyframe_anchoring);
   t.redetect_every = j.value("redetect_every", t.redetect_every);
   t.redetect_min_inliers = j.value("redetect_min_inliers", t.redetect_min_inliers);
+  // Keys a tracker version added: a track file without them was made before they existed, so
+  // the deploy tracker runs as that one did (features off).
+  t.gripper_hypothesis = j.value("gripper_hypothesis", false);
+  t.depth_icp = j.value("depth_icp", false);
+  t.surface_points = j.value("surface_points", t.surface_points);
+  t.icp_iterations = j.value("icp_iterations", t.icp_iterations);
+  t.departure_m = j.value("departure_m", t.departure_m);
+  t.depth_min_support = j.value("depth_min_support", t.depth_min_support);
+  t.depth_min_fraction = j.value("depth_min_fraction", t.depth_min_fraction);
   t.fit.loss = j.value("loss", std::string("huber")) == "cauchy" ? perception::RigidFitOptions::Loss::kCauchy
                                                                  : perception::RigidFitOptions::Loss::kHuber;
   t.fit.loss_scale_m = j.value("loss_scale_m", t.fit.loss_scale_m);

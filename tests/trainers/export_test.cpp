@@ -11,6 +11,7 @@
 #include "libcore/base/error.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/nn/state_dict.hpp"
+#include "libcore/perception/track_stage.hpp"
 #include "libcore/runtime/bundle_policy.hpp"
 #include "tests/trainers/train_fixture.hpp"
 #include "trainers/src/train.hpp"
@@ -181,3 +182,30 @@ TEST(BundlePolicy, SpecAndStreamingPredictionsMatchTheBundle) {
 
 }  // namespace
 }  // namespace histpol::runtime
+
+namespace histpol::policy {
+namespace {
+
+// The deploy tracker is the one the training tracks were made with, including settings that a
+// later tracker version added (absent keys = that feature did not exist yet, so it stays off).
+TEST(Export, TrackerSettingsRoundTrip) {
+  perception::TrackStageOptions o;
+  o.tracker.lk_window_px = 13;
+  o.tracker.redetect_every = 5;
+  o.tracker.depth_icp = true;
+  o.sampling.points_per_object = 7;
+  const nlohmann::json j = perception::tracker_config_json(o);
+  const perception::TrackerOptions t = tracker_options_from_json(j);
+  EXPECT_EQ(t.lk_window_px, 13);
+  EXPECT_EQ(t.redetect_every, 5);
+  EXPECT_TRUE(t.depth_icp);
+  EXPECT_EQ(sampling_options_from_json(j).points_per_object, 7);
+  nlohmann::json old = j;
+  old.erase("depth_icp");
+  old.erase("gripper_hypothesis");
+  EXPECT_FALSE(tracker_options_from_json(old).depth_icp);
+  EXPECT_FALSE(tracker_options_from_json(old).gripper_hypothesis);
+}
+
+}  // namespace
+}  // namespace histpol::policy
