@@ -1,9 +1,15 @@
 // DDPM training loss and DDIM sampling around the conditional U-Net.
 #include "libcore/policy/diffusion_head.hpp"
 
+#include "libcore/base/error.hpp"
+
 namespace histpol::policy {
 
 UnetOptions unet_options(const PolicyConfig& c) {
+  // Both U-Net widths (hidden / 2, hidden) need whole GroupNorm groups of 8.
+  if (c.diffusion_hidden < 16 || c.diffusion_hidden % 16 != 0)
+    throw Error("config key 'diffusion_hidden' must be a positive multiple of 16 (got " + std::to_string(c.diffusion_hidden) + ")",
+                ErrorContext{{}, {}, "diffusion_hidden", "the U-Net's widths are diffusion_hidden / 2 and diffusion_hidden, in GroupNorm groups of 8"});
   UnetOptions o;
   o.input_dim = c.action_dim;
   o.global_cond_dim = c.d_model;

@@ -159,6 +159,14 @@ TEST(DiffusionPolicy, FactoryBuildsAllSixWithPyTorchNames) {
     EXPECT_EQ(has("obs.cloud_encoder.point_mlp.0.weight"), s.find("rise") != std::string::npos) << s;
     EXPECT_EQ(has("obs.image_encoder.stem.weight"), s.find("rise") == std::string::npos) << s;
   }
+  PolicyConfig odd = small_config("dp");
+  odd.diffusion_hidden = 40;  // widths 20 and 40: not whole GroupNorm groups
+  try {
+    make_policy(odd);
+    ADD_FAILURE() << "diffusion_hidden 40 was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("diffusion_hidden"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
