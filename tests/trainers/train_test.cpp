@@ -70,6 +70,29 @@ TEST(Train, ResumeAfterInterruptionIsBitIdentical) {
   EXPECT_EQ(read_file(cut.out / "losses.csv"), read_file(full.out / "losses.csv"));
 }
 
+// The diffusion heads add an EMA and sampling noise; both must survive the interruption too.
+TEST(Train, DiffusionPolicyResumesBitIdenticallyWithItsEma) {
+  auto run = [](const std::string& name, int64_t stop_after) {
+    TrainOptions o = tiny_run(name, "hist-dp");
+    o.policy_overrides["diffusion_hidden"] = 32;
+    o.policy_overrides["diffusion_inference_steps"] = 4;
+    o.train.steps = 20;
+    o.stop_after = stop_after;
+    run_training(o);
+    if (stop_after > 0) {
+      o.stop_after = 0;
+      o.resume = true;
+      EXPECT_EQ(run_training(o).resumed_from, 10);
+    }
+    return o.out;
+  };
+  const fs::path full = run("dp_full", 0), cut = run("dp_cut", 13);
+  EXPECT_EQ(read_file(cut / "model.safetensors"), read_file(full / "model.safetensors"));
+  EXPECT_EQ(read_file(cut / "checkpoint.safetensors"), read_file(full / "checkpoint.safetensors"));
+  const auto config = nlohmann::json::parse(read_file(full / "config.json"));
+  EXPECT_EQ(config["policy"]["policy"], "hist-dp");
+}
+
 TEST(Train, RefusesToOverwriteOrResumeTheWrongRun) {
   TrainOptions o = tiny_run("guard");
   o.train.steps = 10;
