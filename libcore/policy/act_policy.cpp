@@ -5,24 +5,11 @@
 
 namespace histpol::policy {
 
-namespace {
-
-nn::TransformerLayerOptions layer_options(const PolicyConfig& c) {
-  nn::TransformerLayerOptions o;
-  o.d_model = c.d_model;
-  o.nhead = c.heads;
-  o.dim_feedforward = c.ffn;
-  o.dropout = c.dropout;
-  return o;  // ReLU, post-norm: ACT's DETR transformer
-}
-
-}  // namespace
-
 ActPolicy::ActPolicy(const PolicyConfig& c)
     : Policy(c),
       obs(c),
-      encoder(layer_options(c), c.encoder_layers),
-      decoder(layer_options(c), c.decoder_layers),
+      encoder(transformer_layer_options(c), c.encoder_layers),
+      decoder(transformer_layer_options(c), c.decoder_layers),
       action_head(c.d_model, c.action_dim) {
   register_module("obs", obs);
   register_module("encoder", encoder);

@@ -8,21 +8,8 @@
 
 namespace histpol::policy {
 
-namespace {
-
-nn::TransformerLayerOptions layer_options(const PolicyConfig& c) {
-  nn::TransformerLayerOptions o;
-  o.d_model = c.d_model;
-  o.nhead = c.heads;
-  o.dim_feedforward = c.ffn;
-  o.dropout = c.dropout;
-  return o;  // ReLU, post-norm: RISE's DETR transformer
-}
-
-}  // namespace
-
 DiffusionPolicy::DiffusionPolicy(const PolicyConfig& c)
-    : Policy(c), obs(c), encoder(layer_options(c), c.encoder_layers), head(c) {
+    : Policy(c), obs(c), encoder(transformer_layer_options(c), c.encoder_layers), head(c) {
   if (!c.uses_diffusion()) throw Error("DiffusionPolicy: '" + c.policy + "' is not a diffusion policy");
   register_module("obs", obs);
   register_parameter("readout", readout, nn::init::normal({1, 1, c.d_model}, 0.0, 0.02));

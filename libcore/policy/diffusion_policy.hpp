@@ -21,6 +21,7 @@ class DiffusionPolicy : public Policy {
   ag::Tensor predict(const Batch& batch, uint64_t seed) const override;
   // The readout token after the transformer: the head's global condition, [B, d_model].
   Var condition(const Batch& batch) const;
+  const TrackEncoder* track_encoder() const override { return obs.track_encoder.get(); }
 
   ObservationTokens obs;
   Var readout;  // [1, 1, d_model]

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "libcore/nn/module.hpp"
+#include "libcore/nn/transformer.hpp"
 #include "libcore/policy/batch.hpp"
 #include "libcore/policy/policy_config.hpp"
 
@@ -29,6 +30,10 @@ class Policy : public nn::Module {
  protected:
   PolicyConfig config_;
 };
+
+// The transformer layers every policy's backbone uses: ReLU, post-norm (ACT's and RISE's DETR
+// transformer), with the config's width, heads, FFN and dropout.
+nn::TransformerLayerOptions transformer_layer_options(const PolicyConfig& config);
 
 // Weights are drawn from nn's construction RNG (seed it with nn::manual_seed first).
 std::unique_ptr<Policy> make_policy(const PolicyConfig& config);

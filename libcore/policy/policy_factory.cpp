@@ -5,6 +5,15 @@
 
 namespace histpol::policy {
 
+nn::TransformerLayerOptions transformer_layer_options(const PolicyConfig& c) {
+  nn::TransformerLayerOptions o;
+  o.d_model = c.d_model;
+  o.nhead = c.heads;
+  o.dim_feedforward = c.ffn;
+  o.dropout = c.dropout;
+  return o;
+}
+
 std::unique_ptr<Policy> make_policy(const PolicyConfig& c) {
   c.validate();
   if (c.policy == "hist-act" || c.policy == "act") return std::make_unique<ActPolicy>(c);
