@@ -11,6 +11,7 @@
 #include "libcore/nn/init.hpp"
 #include "libcore/optim/optim.hpp"
 #include "libcore/policy/policy.hpp"
+#include "libcore/policy/track_stream.hpp"
 
 namespace histpol::policy {
 namespace {
@@ -77,6 +78,29 @@ void BM_PredictVsHistory(benchmark::State& state) {
   state.counters["history_frames"] = static_cast<double>(state.range(0));
 }
 BENCHMARK(BM_PredictVsHistory)->Arg(10)->Arg(100)->Arg(1000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The deploy runtime's per-query track cost: the stream has seen `frames - 1` frames and one new
+// frame arrives (15 tracks).
+void BM_StreamOneNewFrame(benchmark::State& state) {
+  ag::set_num_threads(1);
+  nn::manual_seed(0);
+  const PolicyConfig c = default_config("hist-act");
+  TrackEncoder encoder(c.track);
+  encoder.eval();
+  const int64_t frames = state.range(0), tracks = 15;
+  const dataset::Sample s = sample(c, static_cast<int>(frames), 1);
+  std::vector<float> prefix;
+  for (int64_t t = 0; t < tracks; ++t)
+    prefix.insert(prefix.end(), s.tracks.begin() + t * frames * 3, s.tracks.begin() + (t * frames + frames - 1) * 3);
+  for (auto _ : state) {
+    state.PauseTiming();
+    TrackEncoderStream stream(encoder);
+    stream.encode(prefix.data(), tracks, frames - 1);
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(stream.encode(s.tracks.data(), tracks, frames));
+  }
+}
+BENCHMARK(BM_StreamOneNewFrame)->Arg(100)->Arg(1000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMicrosecond)->Iterations(20);
 
 }  // namespace
 }  // namespace histpol::policy
