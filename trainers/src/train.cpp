@@ -253,7 +253,10 @@ TrainSummary run_training(const TrainOptions& o) {
   summary.config = pc;
   ProgressBar bar("train " + pc.policy, tc.steps, "steps", o.progress);
   bar.add(state.step);
-  const std::string title = pc.policy + " on " + o.dataset.filename().string();
+  // Datasets are often named "ds" inside a task folder: name the folder too.
+  const fs::path ds_abs = fs::absolute(o.dataset).lexically_normal();
+  const std::string ds_name = (ds_abs.filename().empty() ? ds_abs.parent_path() : ds_abs).filename().string();
+  const std::string title = pc.policy + " on " + (ds_abs.parent_path().filename() / ds_name).string() + (pc.uses_diffusion() ? ", noise MSE" : ", L1");
   auto save = [&] {
     state.adam_steps = adam.steps();
     state.ema_updates = ema ? ema->updates() : 0;
