@@ -95,3 +95,19 @@ TEST(Cli, IngestValidateInspectChainOnSampleData) {
   EXPECT_EQ(broken.code, 1);
   EXPECT_NE(broken.out.find("000003.png"), std::string::npos) << broken.out;
 }
+
+TEST(Cli, TrainExportDeployRefuseBadInputsWithOneMessage) {
+  const fs::path dir = scratch("policy_stages");
+  const Result train = run("train " + (dir / "nope").string() + " --policy hist-act --out " + (dir / "run").string());
+  EXPECT_EQ(train.code, 1);
+  EXPECT_NE(train.err.find("dataset.json"), std::string::npos) << train.err;
+  EXPECT_EQ(run("train " + dir.string() + " --policy nosuch --out x").code, 2) << "unknown policy is a usage error";
+  const Result exp = run("export " + dir.string() + " --out " + (dir / "bundle").string());
+  EXPECT_EQ(exp.code, 1);
+  EXPECT_NE(exp.err.find("pass a run directory made by histpol train"), std::string::npos) << exp.err;
+  histpol::write_file_atomic(dir / "bundle.json", std::string("{\"format\": \"histpol-policy-bundle\", \"format_version\": 7}"));
+  const Result dep = run("deploy " + dir.string() + " --robot sim:guess_easy --trials 1 --quiet");
+  EXPECT_EQ(dep.code, 1);
+  EXPECT_NE(dep.err.find("format version 7"), std::string::npos) << dep.err;
+  EXPECT_EQ(std::count(dep.err.begin(), dep.err.end(), '\n'), 1) << dep.err;
+}
