@@ -40,7 +40,8 @@ Tokens ObservationTokens::forward(const Batch& b) const {
   const int64_t B = b.size;
   auto type = [&](int64_t id) { return ag::reshape(ag::slice(token_type.weight, 0, id, id + 1), {1, 1, config_.d_model}); };
   std::vector<Var> parts;
-  parts.push_back(ag::reshape(proprio_proj.forward(Var(b.proprio)), {B, 1, config_.d_model}) + type(0));
+  const Var proprio = config_.use_proprio ? Var(b.proprio) : Var(ag::Tensor::zeros(b.proprio.shape(), b.proprio.dtype()));
+  parts.push_back(ag::reshape(proprio_proj.forward(proprio), {B, 1, config_.d_model}) + type(0));
   ag::Tensor obs_padding;
   if (cloud_encoder) {
     auto [cells, padding] = cloud_encoder->forward(b.cloud, b.cloud_offsets);

@@ -17,6 +17,7 @@ nlohmann::json PolicyConfig::to_json() const {
           {"horizon", horizon},
           {"action_dim", action_dim},
           {"proprio_dim", proprio_dim},
+          {"use_proprio", use_proprio},
           {"obs", obs},
           {"image_width", image_width},
           {"image_height", image_height},
@@ -67,7 +68,7 @@ void reject_unknown(const nlohmann::json& j, const std::set<std::string>& known,
 
 PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string& where) {
   if (!j.is_object()) throw Error("a policy config must be a JSON object", in_file(where));
-  reject_unknown(j, {"policy", "horizon", "action_dim", "proprio_dim", "obs", "image_width", "image_height", "num_objects",
+  reject_unknown(j, {"policy", "horizon", "action_dim", "proprio_dim", "use_proprio", "obs", "image_width", "image_height", "num_objects",
                      "points_per_object", "d_model", "heads", "encoder_layers", "decoder_layers", "ffn", "dropout",
                      "cnn_channels", "track", "diffusion_train_steps", "diffusion_inference_steps", "diffusion_hidden",
                      "cloud_voxel_m", "max_cloud_tokens"},
@@ -77,6 +78,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   read(j, "horizon", c.horizon, where);
   read(j, "action_dim", c.action_dim, where);
   read(j, "proprio_dim", c.proprio_dim, where);
+  read(j, "use_proprio", c.use_proprio, where);
   read(j, "obs", c.obs, where);
   read(j, "image_width", c.image_width, where);
   read(j, "image_height", c.image_height, where);

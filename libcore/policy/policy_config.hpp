@@ -22,6 +22,9 @@ struct PolicyConfig {
   int horizon = 20;
   int action_dim = 10;
   int proprio_dim = 10;
+  // false: the proprioception token sees zeros (a learned constant), so the policy must read the
+  // robot's state from the observation, as RISE does (reference 1.3: no proprioception input).
+  bool use_proprio = true;
   // Observation (fixed by the dataset).
   std::string obs = "image";
   int image_width = 128, image_height = 96;

@@ -111,3 +111,26 @@ TEST(Collate, HistoryWindowKeepsTheLastFramesRelativeToTheWindowStart) {
 
 }  // namespace
 }  // namespace histpol::policy
+
+namespace histpol::policy {
+namespace {
+
+TEST(ActPolicy, WithoutProprioceptionThePredictionIgnoresIt) {
+  nn::manual_seed(3);
+  PolicyConfig c = small_config("act");
+  c.use_proprio = false;
+  ActPolicy policy(c);
+  policy.eval();
+  dataset::Sample a = ambiguous_sample(c, 1, 5), b = a;
+  b.proprio.assign(10, -0.7f);
+  EXPECT_EQ(policy.predict(collate({a}, c, false), 0).to_vector(), policy.predict(collate({b}, c, false), 0).to_vector());
+  c.use_proprio = true;
+  nn::manual_seed(3);
+  ActPolicy with(c);
+  with.eval();
+  EXPECT_NE(with.predict(collate({a}, c, false), 0).to_vector(), with.predict(collate({b}, c, false), 0).to_vector());
+  EXPECT_FALSE(PolicyConfig::from_json(policy.config().to_json()).use_proprio);
+}
+
+}  // namespace
+}  // namespace histpol::policy
