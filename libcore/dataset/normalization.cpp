@@ -5,8 +5,13 @@
 
 namespace histpol::dataset {
 
+Eigen::Vector3d Normalization::normalize_position(const Eigen::Vector3d& p) const {
+  return ((p - trans_min).array() / (trans_max - trans_min).array() * 2 - 1).matrix();
+}
+
 void Normalization::normalize_action(double* a) const {
-  for (int i = 0; i < 3; ++i) a[i] = (a[i] - trans_min[i]) / (trans_max[i] - trans_min[i]) * 2 - 1;
+  const Eigen::Vector3d xyz = normalize_position(Eigen::Vector3d(a[0], a[1], a[2]));
+  for (int i = 0; i < 3; ++i) a[i] = xyz[i];
   a[9] = a[9] / max_gripper_width_m * 2 - 1;
 }
 

@@ -47,11 +47,8 @@ TrackFeatures track_features(const TrackHistoryView& v, int64_t history, const N
       f.displacement.insert(f.displacement.end(), {static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z())});
       f.visible.push_back(v.visible[base + frame]);
     }
-    const Eigen::Vector3d last = R * at(history - 1) + t;
-    for (int i = 0; i < 3; ++i) {
-      const double x = (last[i] - norm.trans_min[i]) / (norm.trans_max[i] - norm.trans_min[i]) * 2 - 1;
-      f.last_position.push_back(static_cast<float>(std::clamp(x, -1.0, 1.0)));
-    }
+    const Eigen::Vector3d last = norm.normalize_position(R * at(history - 1) + t).cwiseMax(-1.0).cwiseMin(1.0);
+    for (int i = 0; i < 3; ++i) f.last_position.push_back(static_cast<float>(last[i]));
   }
   return f;
 }

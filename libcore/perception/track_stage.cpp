@@ -323,4 +323,45 @@ TrackStageSummary run_track_stage(const TrackStageOptions& o) {
   return summary;
 }
 
+perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
+  perception::TrackerOptions t;
+  t.kind = perception::parse_tracker(j.value("tracker", std::string("3d")));
+  t.support_points = j.value("support_points", t.support_points);
+  t.lk_window_px = j.value("lk_window_px", t.lk_window_px);
+  t.lk_levels = j.value("lk_levels", t.lk_levels);
+  t.fb_max_px = j.value("fb_max_px", t.fb_max_px);
+  t.inlier_m = j.value("inlier_m", t.inlier_m);
+  t.visibility_depth_m = j.value("visibility_depth_m", t.visibility_depth_m);
+  t.min_inliers = j.value("min_inliers", t.min_inliers);
+  t.ransac_iterations = j.value("ransac_iterations", t.ransac_iterations);
+  t.max_step_m = j.value("max_step_m", t.max_step_m);
+  t.velocity_damping = j.value("velocity_damping", t.velocity_damping);
+  t.keyframe_anchoring = j.value("keyframe_anchoring", t.keyframe_anchoring);
+  t.redetect_every = j.value("redetect_every", t.redetect_every);
+  t.redetect_min_inliers = j.value("redetect_min_inliers", t.redetect_min_inliers);
+  // Keys a tracker version added: a track file without them was made before they existed, so
+  // the deploy tracker runs as that one did (features off).
+  t.gripper_hypothesis = j.value("gripper_hypothesis", false);
+  t.depth_icp = j.value("depth_icp", false);
+  t.surface_points = j.value("surface_points", t.surface_points);
+  t.icp_iterations = j.value("icp_iterations", t.icp_iterations);
+  t.departure_m = j.value("departure_m", t.departure_m);
+  t.depth_min_support = j.value("depth_min_support", t.depth_min_support);
+  t.depth_min_fraction = j.value("depth_min_fraction", t.depth_min_fraction);
+  t.fit.loss = j.value("loss", std::string("huber")) == "cauchy" ? perception::RigidFitOptions::Loss::kCauchy
+                                                                 : perception::RigidFitOptions::Loss::kHuber;
+  t.fit.loss_scale_m = j.value("loss_scale_m", t.fit.loss_scale_m);
+  return t;
+}
+
+perception::SamplingOptions sampling_options_from_json(const nlohmann::json& j) {
+  perception::SamplingOptions s;
+  s.points_per_object = j.value("points_per_object", s.points_per_object);
+  s.method = j.value("sampling", std::string("random")) == "farthest" ? perception::SamplingOptions::Method::kFarthest
+                                                                     : perception::SamplingOptions::Method::kRandom;
+  s.erode_px = j.value("erode_px", s.erode_px);
+  s.seed = j.value("seed", s.seed);
+  return s;
+}
+
 }  // namespace histpol::perception

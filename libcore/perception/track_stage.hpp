@@ -49,6 +49,10 @@ TrackStageSummary run_track_stage(const TrackStageOptions& options);
 
 // The resolved configuration recorded in each track file; its hash decides re-use.
 nlohmann::json tracker_config_json(const TrackStageOptions& options);
+// Its inverse for the tracker and sampling settings (a deploy runtime re-creating the tracker a
+// track file was made with). Keys a later tracker version added default to "off" when absent.
+TrackerOptions tracker_options_from_json(const nlohmann::json& j);
+SamplingOptions sampling_options_from_json(const nlohmann::json& j);
 
 // The folder that holds the ground truth of a store episode recorded by the simulator.
 std::filesystem::path ground_truth_dir_for(const std::filesystem::path& gt_root, const std::string& episode_source,

@@ -12,6 +12,7 @@
 #include "libcore/base/error.hpp"
 #include "libcore/nn/state_dict.hpp"
 #include "libcore/perception/track_file.hpp"
+#include "libcore/perception/track_stage.hpp"
 
 namespace histpol::policy {
 namespace fs = std::filesystem;
@@ -49,47 +50,6 @@ Eigen::Matrix<double, R, C> matrix_from(const nlohmann::json& j, const std::stri
 }
 
 }  // namespace
-
-perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
-  perception::TrackerOptions t;
-  t.kind = perception::parse_tracker(j.value("tracker", std::string("3d")));
-  t.support_points = j.value("support_points", t.support_points);
-  t.lk_window_px = j.value("lk_window_px", t.lk_window_px);
-  t.lk_levels = j.value("lk_levels", t.lk_levels);
-  t.fb_max_px = j.value("fb_max_px", t.fb_max_px);
-  t.inlier_m = j.value("inlier_m", t.inlier_m);
-  t.visibility_depth_m = j.value("visibility_depth_m", t.visibility_depth_m);
-  t.min_inliers = j.value("min_inliers", t.min_inliers);
-  t.ransac_iterations = j.value("ransac_iterations", t.ransac_iterations);
-  t.max_step_m = j.value("max_step_m", t.max_step_m);
-  t.velocity_damping = j.value("velocity_damping", t.velocity_damping);
-  t.keyframe_anchoring = j.value("keyframe_anchoring", t.keyframe_anchoring);
-  t.redetect_every = j.value("redetect_every", t.redetect_every);
-  t.redetect_min_inliers = j.value("redetect_min_inliers", t.redetect_min_inliers);
-  // Keys a tracker version added: a track file without them was made before they existed, so
-  // the deploy tracker runs as that one did (features off).
-  t.gripper_hypothesis = j.value("gripper_hypothesis", false);
-  t.depth_icp = j.value("depth_icp", false);
-  t.surface_points = j.value("surface_points", t.surface_points);
-  t.icp_iterations = j.value("icp_iterations", t.icp_iterations);
-  t.departure_m = j.value("departure_m", t.departure_m);
-  t.depth_min_support = j.value("depth_min_support", t.depth_min_support);
-  t.depth_min_fraction = j.value("depth_min_fraction", t.depth_min_fraction);
-  t.fit.loss = j.value("loss", std::string("huber")) == "cauchy" ? perception::RigidFitOptions::Loss::kCauchy
-                                                                 : perception::RigidFitOptions::Loss::kHuber;
-  t.fit.loss_scale_m = j.value("loss_scale_m", t.fit.loss_scale_m);
-  return t;
-}
-
-perception::SamplingOptions sampling_options_from_json(const nlohmann::json& j) {
-  perception::SamplingOptions s;
-  s.points_per_object = j.value("points_per_object", s.points_per_object);
-  s.method = j.value("sampling", std::string("random")) == "farthest" ? perception::SamplingOptions::Method::kFarthest
-                                                                     : perception::SamplingOptions::Method::kRandom;
-  s.erode_px = j.value("erode_px", s.erode_px);
-  s.seed = j.value("seed", s.seed);
-  return s;
-}
 
 ExportSummary export_bundle(const ExportOptions& o) {
   const fs::path config_path = o.run / "config.json";
@@ -211,8 +171,8 @@ Bundle load_bundle(const fs::path& dir) {
     b.task = m.value("task", "");
     const auto& tracker = m.at("tracker");
     b.objects = tracker.at("objects").get<std::vector<std::string>>();
-    b.tracker = tracker_options_from_json(tracker);
-    b.sampling = sampling_options_from_json(tracker);
+    b.tracker = perception::tracker_options_from_json(tracker);
+    b.sampling = perception::sampling_options_from_json(tracker);
     if (b.config.uses_tracks() && (static_cast<int>(b.objects.size()) != b.config.num_objects ||
                                    b.sampling.points_per_object != b.config.points_per_object))
       throw Error("the tracker settings disagree with the policy's track shape", ErrorContext{where, {}, "tracker", hint});

@@ -67,8 +67,4 @@ struct ExportSummary {
 ExportSummary export_bundle(const ExportOptions& options);
 Bundle load_bundle(const std::filesystem::path& dir);
 
-// The tracker's resolved JSON config (track files' metadata) back to options.
-perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j);
-perception::SamplingOptions sampling_options_from_json(const nlohmann::json& j);
-
 }  // namespace histpol::policy

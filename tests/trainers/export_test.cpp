@@ -195,16 +195,16 @@ TEST(Export, TrackerSettingsRoundTrip) {
   o.tracker.depth_icp = true;
   o.sampling.points_per_object = 7;
   const nlohmann::json j = perception::tracker_config_json(o);
-  const perception::TrackerOptions t = tracker_options_from_json(j);
+  const perception::TrackerOptions t = perception::tracker_options_from_json(j);
   EXPECT_EQ(t.lk_window_px, 13);
   EXPECT_EQ(t.redetect_every, 5);
   EXPECT_TRUE(t.depth_icp);
-  EXPECT_EQ(sampling_options_from_json(j).points_per_object, 7);
+  EXPECT_EQ(perception::sampling_options_from_json(j).points_per_object, 7);
   nlohmann::json old = j;
   old.erase("depth_icp");
   old.erase("gripper_hypothesis");
-  EXPECT_FALSE(tracker_options_from_json(old).depth_icp);
-  EXPECT_FALSE(tracker_options_from_json(old).gripper_hypothesis);
+  EXPECT_FALSE(perception::tracker_options_from_json(old).depth_icp);
+  EXPECT_FALSE(perception::tracker_options_from_json(old).gripper_hypothesis);
 }
 
 }  // namespace

@@ -133,6 +133,7 @@ TEST(Train, ConfigFileErrorsNameTheKey) {
   EXPECT_NE(message(R"({"train": {"stpes": 3}})").find("stpes"), std::string::npos);
   EXPECT_NE(message(R"({"policy": {"horizon": 99}})").find("fixed by the dataset"), std::string::npos);
   EXPECT_NE(message(R"({"optimizer": {}})").find("optimizer"), std::string::npos);
+  EXPECT_NE(message(R"({"policy": {"policy": "act"}})").find("--policy"), std::string::npos);
   EXPECT_NE(message(R"({"train": {"lr": -1}})").find("lr"), std::string::npos);
   EXPECT_NE(message("{not json").find("invalid JSON"), std::string::npos);
 }

@@ -128,6 +128,9 @@ nlohmann::json resolve_config(const TrainOptions& o, const dataset::TrackDataset
         if (file["policy"].contains(fixed) && file["policy"][fixed] != pj[fixed])
           throw Error(std::string("'policy.") + fixed + "' is fixed by the dataset (" + pj[fixed].dump() + ")",
                       ErrorContext{o.config_file.string(), {}, std::string("policy.") + fixed, "remove it from the config"});
+      if (file["policy"].contains("policy") && file["policy"]["policy"] != o.policy)
+        throw Error("'policy.policy' says " + file["policy"]["policy"].dump() + " but --policy is '" + o.policy + "'",
+                    ErrorContext{o.config_file.string(), {}, "policy.policy", "remove it from the config or pass the same --policy"});
       pj.merge_patch(file["policy"]);
     }
     if (file.contains("train")) {
@@ -136,7 +139,7 @@ nlohmann::json resolve_config(const TrainOptions& o, const dataset::TrackDataset
       train = TrainConfig::from_json(tj, o.config_file.string());
     }
   }
-  pj["policy"] = o.policy;  // the --policy flag wins over the file
+  pj["policy"] = o.policy;  // the file may repeat it, not contradict it (checked above)
   if (o.policy_overrides.is_object()) pj.merge_patch(o.policy_overrides);
   if (o.train_overrides.is_object()) {
     nlohmann::json tj = train.to_json();
