@@ -11,6 +11,7 @@ add_library(histpol_perception
   auto_objects.cpp
   pcl_bridge.cpp
   point_tracker.cpp
+  redetection.cpp
   track_file.cpp
   track_stage.cpp
 )

@@ -3,6 +3,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
@@ -26,6 +27,22 @@ double huber_weight(double r, double scale) {
 }
 
 }  // namespace
+
+double median_depth_m(const cv::Mat& depth, double u, double v, double scale) {
+  const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(v));
+  double values[9];
+  int n = 0;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int xx = x + dx, yy = y + dy;
+      if (xx < 0 || yy < 0 || xx >= depth.cols || yy >= depth.rows) continue;
+      const uint16_t d = depth.at<uint16_t>(yy, xx);
+      if (d) values[n++] = d / scale;
+    }
+  if (n == 0) return 0;
+  std::nth_element(values, values + n / 2, values + n);
+  return values[n / 2];
+}
 
 SurfaceModel build_surface_model(const cv::Mat& mask_u8, const DepthView& view, int max_points) {
   SurfaceModel model;

@@ -29,6 +29,13 @@ struct DepthView {
   Eigen::Matrix4d T_cam_base;
 };
 
+// Median of the valid depths (metres) in the 3x3 neighbourhood of (u, v); 0 when none is valid.
+// The median rejects the mixed pixels of depth edges and single noisy readings.
+double median_depth_m(const cv::Mat& depth_u16, double u, double v, double depth_scale);
+inline double median_depth_m(const DepthView& view, double u, double v) {
+  return median_depth_m(view.depth, u, v, view.depth_scale);
+}
+
 // Up to `max_points` points on a regular grid over the mask (eroded by 3 px), skipping pixels
 // whose neighbourhood straddles a depth edge (normals there are meaningless).
 SurfaceModel build_surface_model(const cv::Mat& mask_u8, const DepthView& view, int max_points);

@@ -5,13 +5,13 @@
 #include <algorithm>
 #include <memory>
 #include <random>
-#include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 #include "libcore/base/error.hpp"
 #include "libcore/base/pose.hpp"
 #include "libcore/perception/depth_fit.hpp"
+#include "libcore/perception/redetection.hpp"
 
 namespace histpol::perception {
 namespace {
@@ -31,9 +31,7 @@ struct ObjectState {
   std::shared_ptr<const std::vector<cv::Mat>> key_pyramid;
   std::vector<cv::Point2f> key_px;
   std::vector<uint8_t> key_valid;
-  // Re-detection: ORB descriptors of first-frame keypoints with their frame-0 base positions.
-  cv::Mat descriptors;
-  std::vector<Eigen::Vector3d> descriptor_model;
+  ObjectAppearance appearance;  // for re-detection
   SurfaceModel surface;  // dense first-frame surface for depth scoring and ICP
   // Held by the gripper: it moved with the end effector in the last frames, so it keeps moving
   // with it while the gripper hides it.
@@ -41,21 +39,7 @@ struct ObjectState {
   bool attached = false;
 };
 
-double depth_at(const cv::Mat& depth, double u, double v, double scale) {
-  const int x = static_cast<int>(std::lround(u)), y = static_cast<int>(std::lround(v));
-  double values[9];
-  int n = 0;
-  for (int dy = -1; dy <= 1; ++dy)
-    for (int dx = -1; dx <= 1; ++dx) {
-      const int xx = x + dx, yy = y + dy;
-      if (xx < 0 || yy < 0 || xx >= depth.cols || yy >= depth.rows) continue;
-      const uint16_t d = depth.at<uint16_t>(yy, xx);
-      if (d) values[n++] = d / scale;
-    }
-  if (n == 0) return 0;
-  std::nth_element(values, values + n / 2, values + n);
-  return values[n / 2];
-}
+double depth_at(const cv::Mat& depth, double u, double v, double scale) { return median_depth_m(depth, u, v, scale); }
 
 // Scales a rigid motion towards the identity (translation and rotation angle by `factor`).
 Eigen::Matrix4d damped(const Eigen::Matrix4d& T, double factor) {
@@ -150,13 +134,17 @@ struct OnlineTracker::State {
   }
 
   void anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f);
-  void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed);
+  // A lost object is searched for in the whole frame (redetection.hpp) and re-placed there.
+  // Pixels the other tracked objects explain are not candidates: identical objects (the Guess
+  // boxes and lids) would otherwise re-detect this one on its twin.
+  void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed) {
+    if (o.appearance.descriptors.rows < opt.redetect_min_inliers) return;
+    if (const auto T = redetector.find(o.appearance, gray, frames, explained_pixels(o, f), *view, seed))
+      place(o, *T, Eigen::Matrix4d::Identity(), f);
+  }
   cv::Mat explained_pixels(const ObjectState& self, const TrackerFrame& f) const;
   void place(ObjectState& o, const Eigen::Matrix4d& T, const Eigen::Matrix4d& velocity, const TrackerFrame& f);
-  cv::Ptr<cv::ORB> orb = cv::ORB::create(500);
-  int detected_frame = -1;                   // the frame `frame_keypoints` belong to
-  std::vector<cv::KeyPoint> frame_keypoints;
-  cv::Mat frame_descriptors;
+  Redetector redetector;
 
   FrameTracks output(const TrackerFrame& f) {
     FrameTracks out;
@@ -343,59 +331,6 @@ struct OnlineTracker::State {
   }
 };
 
-// A lost object is searched for in the whole frame: its first-frame ORB descriptors are matched
-// (Lowe ratio 0.8), matches are lifted to 3D and a RANSAC/Kabsch motion with a clear consensus
-// re-places the object; its points are then re-acquired at their new projections.
-void OnlineTracker::State::redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed) {
-  if (o.descriptors.rows < opt.redetect_min_inliers) return;
-  if (detected_frame != frames) {
-    frame_keypoints.clear();
-    orb->detectAndCompute(gray, cv::noArray(), frame_keypoints, frame_descriptors);
-    detected_frame = frames;
-  }
-  if (frame_descriptors.empty()) return;
-  // Pixels the other tracked objects explain are not candidates: identical objects (the Guess
-  // boxes and lids) would otherwise re-detect this one on its twin.
-  const cv::Mat explained = explained_pixels(o, f);
-  cv::BFMatcher matcher(cv::NORM_HAMMING);
-  std::vector<std::vector<cv::DMatch>> knn;
-  cv::Mat candidates(frame_descriptors.rows, 1, CV_8U);
-  for (int i = 0; i < frame_descriptors.rows; ++i) {
-    const cv::Point2f p = frame_keypoints[static_cast<size_t>(i)].pt;
-    candidates.at<uint8_t>(i) = explained.at<uint8_t>(static_cast<int>(p.y), static_cast<int>(p.x)) ? 0 : 1;
-  }
-  matcher.knnMatch(o.descriptors, frame_descriptors, knn, 2, cv::repeat(candidates.t(), o.descriptors.rows, 1));
-  std::vector<Eigen::Vector3d> model, observed;
-  for (const auto& m : knn) {
-    if (m.size() < 2 || m[0].distance > 0.8f * m[1].distance) continue;
-    const cv::Point2f p = frame_keypoints[static_cast<size_t>(m[0].trainIdx)].pt;
-    const double z = depth_at(f.depth, p.x, p.y, depth_scale);
-    if (z <= 0) continue;
-    model.push_back(o.descriptor_model[static_cast<size_t>(m[0].queryIdx)]);
-    observed.push_back(lift(p, z, f.T_base_cam));
-  }
-  const int n = static_cast<int>(model.size());
-  if (n < opt.redetect_min_inliers) return;
-  std::mt19937_64 rng(seed);
-  std::uniform_int_distribution<size_t> pick(0, model.size() - 1);
-  Eigen::Matrix4d best = Eigen::Matrix4d::Identity();
-  int best_count = 0;
-  for (int it = 0; it < 200; ++it) {
-    const size_t a = pick(rng), b = pick(rng), c = pick(rng);
-    if (a == b || b == c || a == c) continue;
-    if ((model[a] - model[b]).norm() < 0.01 || (model[a] - model[c]).norm() < 0.01) continue;
-    const Eigen::Matrix4d T = kabsch({model[a], model[b], model[c]}, {observed[a], observed[b], observed[c]});
-    int count = 0;
-    for (size_t j = 0; j < model.size(); ++j) count += (geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m;
-    if (count > best_count) best = T, best_count = count;
-  }
-  if (best_count < opt.redetect_min_inliers || 4 * best_count < n) return;
-  std::vector<Eigen::Vector3d> m2, o2;
-  for (size_t j = 0; j < model.size(); ++j)
-    if ((geometry::transform_point(best, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
-  place(o, fit_rigid(m2, o2, best, opt.fit).T, Eigen::Matrix4d::Identity(), f);
-}
-
 // Re-acquires a found object at pose T: its points are re-seeded at their projections and
 // followed where the depth agrees.
 void OnlineTracker::State::place(ObjectState& o, const Eigen::Matrix4d& T, const Eigen::Matrix4d& velocity,
@@ -495,6 +430,11 @@ void OnlineTracker::State::anchor_to_keyframe(ObjectState& o, const std::vector<
 OnlineTracker::OnlineTracker(const TrackerOptions& options, const geometry::PinholeCamera& camera, double depth_scale)
     : s_(std::make_unique<State>()) {
   s_->opt = options;
+  RedetectOptions redetect;
+  redetect.min_inliers = options.redetect_min_inliers;
+  redetect.inlier_m = options.inlier_m;
+  redetect.fit = options.fit;
+  s_->redetector = Redetector(redetect);
   s_->cam = camera;
   s_->depth_scale = depth_scale;
 }
@@ -553,15 +493,8 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
       o.surface = build_surface_model(q.mask, view, s.opt.surface_points);
     }
     if (s.opt.kind == TrackerKind::k3d && s.opt.redetect_every > 0) {
-      std::vector<cv::KeyPoint> keypoints;
-      cv::Mat descriptors;
-      s.orb->detectAndCompute(gray, q.mask > 0, keypoints, descriptors);
-      for (size_t j = 0; j < keypoints.size(); ++j) {
-        const double z = depth_at(f.depth, keypoints[j].pt.x, keypoints[j].pt.y, s.depth_scale);
-        if (z <= 0) continue;
-        o.descriptors.push_back(descriptors.row(static_cast<int>(j)));
-        o.descriptor_model.push_back(s.lift(keypoints[j].pt, z, f.T_base_cam));
-      }
+      const DepthView view{f.depth, s.depth_scale, s.cam, f.T_base_cam, rigid_inverse(f.T_base_cam)};
+      o.appearance = s.redetector.describe(gray, q.mask, view);
     }
     if (s.opt.kind == TrackerKind::k2d) {
       o.model.resize(static_cast<size_t>(o.num_queries));
