@@ -108,7 +108,9 @@ void register_deploy(CLI::App& root, CommandList& commands) {
   app->add_option("--label", o.label, "Row name in the table (default: the policy name)");
   app->add_option("--width", a->width, "--scripted: camera width (px)")->check(CLI::Range(16, 4096))->capture_default_str();
   app->add_option("--height", a->height, "--scripted: camera height (px)")->check(CLI::Range(16, 4096))->capture_default_str();
-  app->add_option("--max-episode-s", o.max_episode_s, "A trial ends after this long")->capture_default_str();
+  app->add_option("--max-episode-s", o.max_episode_s,
+                  "A trial's robot phase ends after this long (0: twice the longest demonstration, at least 10 s)")
+      ->capture_default_str();
   app->add_option("--idle-stop-s", o.idle_stop_s, "... or after this long without moving")->capture_default_str();
   app->add_option("--compare", a->compare, "Print these reports side by side (Table I layout) and exit")->expected(1, -1);
   app->add_flag("--quiet", a->quiet, "No progress bar");

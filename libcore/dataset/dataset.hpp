@@ -80,7 +80,13 @@ struct AugmentOptions {
   bool se3 = false;                      // rotation about z and xy translation (clouds, tracks, actions)
   double max_yaw_rad = 0.5236;           // 30 degrees
   double max_shift_m = 0.1;
+  // Images: a random translation by up to this many pixels (edges replicated), DrQ-style. It
+  // keeps a from-scratch CNN from memorising a few dozen demonstrations pixel by pixel.
+  int image_shift_px = 0;
 };
+
+// `image` translated by (dx, dy) pixels, edges replicated (the image-shift augmentation).
+cv::Mat shift_image(const cv::Mat& image, int dx, int dy);
 
 class TrackDataset {
  public:

@@ -1,7 +1,8 @@
-// Sampling from a track dataset: memory-mapped caches, random drop and SE(3) augmentation.
+// Sampling from a track dataset: memory-mapped caches, random drop, SE(3) and image-shift augmentation.
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cstring>
+#include <opencv2/core.hpp>
 
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
@@ -86,7 +87,22 @@ Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, co
       T_aug = back * R * to_center;  // rotate about the workspace centre, then shift
     }
   }
-  return make_sample(*episodes_[static_cast<size_t>(e)], t, drop, T_aug ? &*T_aug : nullptr);
+  Sample s = make_sample(*episodes_[static_cast<size_t>(e)], t, drop, T_aug ? &*T_aug : nullptr);
+  if (split == Split::kTrain && aug.image_shift_px > 0 && !s.image.empty()) {
+    std::uniform_int_distribution<int> shift(-aug.image_shift_px, aug.image_shift_px);
+    const int dx = shift(rng), dy = shift(rng);
+    s.image = shift_image(s.image, dx, dy);
+  }
+  return s;
+}
+
+cv::Mat shift_image(const cv::Mat& image, int dx, int dy) {
+  const int pad = std::max(std::abs(dx), std::abs(dy));
+  if (pad == 0) return image;
+  cv::Mat padded;
+  cv::copyMakeBorder(image, padded, pad, pad, pad, pad, cv::BORDER_REPLICATE);
+  // Content moves by (dx, dy): output pixel (x, y) shows input pixel (x - dx, y - dy).
+  return padded(cv::Rect(pad - dx, pad - dy, image.cols, image.rows)).clone();
 }
 
 Sample TrackDataset::sample_at(const std::string& episode, int64_t frame, int drop) const {

@@ -90,6 +90,11 @@ ExportSummary export_bundle(const ExportOptions& o) {
         hi[k] = std::max(hi[k], v);
       }
   }
+  // How long the demonstrations' robot phases ran: deploy's default trial time limit.
+  double demo_robot_s_max = 0;
+  for (const auto& e : episodes)
+    demo_robot_s_max = std::max(demo_robot_s_max, static_cast<double>(e.at("frames").get<int64_t>() -
+                                                                      e.value("robot_start_index", int64_t{0})) / control_hz);
   lo.array() -= o.workspace_margin_m;
   hi.array() += o.workspace_margin_m;
 
@@ -116,6 +121,7 @@ ExportSummary export_bundle(const ExportOptions& o) {
                   {"T_base_cam", flat(cam.T_base_cam)}, {"depth_scale", cam.depth_scale}}},
       {"workspace", {{"min", {lo[0], lo[1], lo[2]}}, {"max", {hi[0], hi[1], hi[2]}}, {"margin_m", o.workspace_margin_m}}},
       {"task", e0.value("task", "")},
+      {"demonstrations", {{"episodes", episodes.size()}, {"robot_phase_s_max", demo_robot_s_max}}},
       {"tracker", tracker},
       {"provenance", {{"run", fs::absolute(o.run).string()}, {"dataset", ds_dir.string()}, {"store", store_dir.string()},
                       {"steps", run.at("train").at("steps")}}},
@@ -169,6 +175,11 @@ Bundle load_bundle(const fs::path& dir) {
     if ((b.workspace_min.array() >= b.workspace_max.array()).any())
       throw Error("workspace.min must be below workspace.max", ErrorContext{where, {}, "workspace", hint});
     b.task = m.value("task", "");
+    if (m.contains("demonstrations")) {
+      b.demo_robot_s_max = m.at("demonstrations").at("robot_phase_s_max");
+      if (!(b.demo_robot_s_max >= 0))
+        throw Error("demonstrations.robot_phase_s_max must be >= 0", ErrorContext{where, {}, "demonstrations", hint});
+    }
     const auto& tracker = m.at("tracker");
     b.objects = tracker.at("objects").get<std::vector<std::string>>();
     b.tracker = perception::tracker_options_from_json(tracker);

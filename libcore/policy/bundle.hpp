@@ -46,6 +46,9 @@ struct Bundle {
   BundleCamera camera;
   Eigen::Vector3d workspace_min = Eigen::Vector3d::Zero(), workspace_max = Eigen::Vector3d::Zero();
   std::string task;
+  // The longest demonstration's robot phase (pre-loaded frames excluded), in seconds; deploy
+  // derives its default trial time limit from it. 0: unknown (bundles exported before it existed).
+  double demo_robot_s_max = 0;
   std::vector<std::string> objects;        // tracked objects, in training order
   perception::TrackerOptions tracker;
   perception::SamplingOptions sampling;

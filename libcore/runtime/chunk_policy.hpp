@@ -36,6 +36,7 @@ struct PolicySpec {
   perception::SamplingOptions sampling;         // method, seed, erosion of `histpol track` (its
                                                 // points_per_object is ignored: the field above wins)
   SafetyOptions safety;                         // workspace box and per-step limits for the arm
+  double demo_robot_s_max = 0;                  // longest demonstration's robot phase (0: unknown)
 };
 
 class ChunkPolicy {

@@ -111,6 +111,12 @@ class RecordingPolicy : public sim::Policy {
 
 }  // namespace
 
+double trial_time_limit_s(double max_episode_s, const PolicySpec& spec) {
+  if (max_episode_s > 0) return max_episode_s;
+  if (spec.demo_robot_s_max > 0) return std::max(10.0, 2.0 * spec.demo_robot_s_max);
+  return 150.0;
+}
+
 DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   sim::make_task(o.task);  // validates the name
   if (o.trials < 1) throw Error("--trials must be at least 1", ErrorContext{"", {}, "trials", {}});
@@ -122,7 +128,8 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   eo.sim.height = spec.camera_height;
   eo.sim.control_hz = spec.control_hz;
   eo.sim.wrist_camera = spec.camera_serial == sim::default_wrist_camera().serial;
-  eo.sim.max_episode_s = o.max_episode_s;
+  eo.sim.max_episode_s = trial_time_limit_s(o.max_episode_s, spec);
+  if (o.max_episode_s < 0) throw Error("--max-episode-s must be >= 0", ErrorContext{"", {}, "max_episode_s", "0 derives it from the demonstrations"});
   eo.sim.idle_stop_s = o.idle_stop_s;
 
   DeployRuntime runtime(policy, o.runtime);
@@ -142,6 +149,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   r.ensemble = ensemble_mode_name(o.runtime.ensemble.mode);
   r.preload = o.runtime.preload;
   r.seed = o.seed;
+  r.max_episode_s = eo.sim.max_episode_s;
   ProgressBar bar("deploy " + o.task, o.trials, "trials", o.progress);
   std::vector<sim::TrialResult> results;
   RuntimeStats total;

@@ -20,13 +20,19 @@ struct DeployOptions {
   int trials = 20;                     // the paper's 20 trials per task
   uint64_t seed = kDefaultDeploySeed;  // trial k uses seed + k
   RuntimeOptions runtime;
-  double max_episode_s = 150.0, idle_stop_s = 5.0;  // sim::SimOptions
+  // sim::SimOptions. A trial's robot phase ends (as a stop) after max_episode_s; 0 derives it
+  // from the demonstrations (trial_time_limit_s), so a stalled policy does not run for minutes.
+  double max_episode_s = 0, idle_stop_s = 5.0;
   std::filesystem::path record;        // empty: no recording; else a store (created if missing)
   std::string label;                   // table row name (default: the policy name)
   std::string bundle;                  // provenance only
   bool progress = true;
   std::function<void(int trial, const TrialReport&)> on_trial_done;
 };
+
+// max_episode_s if set; else twice the longest demonstration's robot phase (at least 10 s), or
+// 150 s when the policy knows no demonstrations (scripted policies, old bundles).
+double trial_time_limit_s(double max_episode_s, const PolicySpec& spec);
 
 DeployReport run_deploy(const DeployOptions& options, ChunkPolicy& policy);
 

@@ -81,7 +81,7 @@ nlohmann::json DeployReport::to_json() const {
   return {{"format", kFormat}, {"format_version", kFormatVersion}, {"label", label}, {"policy", policy}, {"bundle", bundle},
           {"task", task}, {"tracking", tracking}, {"track_step", track_step}, {"latency_frames", latency_frames},
           {"inference_every", inference_every}, {"ensemble", ensemble}, {"preload", preload}, {"seed", seed},
-          {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
+          {"max_episode_s", max_episode_s}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
           {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"elapsed_s", elapsed_s}, {"trials", trials_json}};
@@ -105,6 +105,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.ensemble = j.at("ensemble");
     r.preload = j.at("preload");
     r.seed = j.at("seed");
+    r.max_episode_s = j.value("max_episode_s", 0.0);  // absent in reports written before it existed
     r.metrics = metrics_from(j.at("metrics"));
     r.policy_hz = j.at("policy_hz");
     r.tracker_hz = j.at("tracker_hz");

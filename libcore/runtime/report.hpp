@@ -37,6 +37,7 @@ struct DeployReport {
   std::string ensemble = "act";
   bool preload = true;
   uint64_t seed = 0;                // trial k ran on seed + k
+  double max_episode_s = 0;         // the trials' time limit (robot phase)
   sim::Metrics metrics;
   std::vector<TrialReport> trials;
   double policy_hz = 0;             // predictions per second of policy compute

@@ -88,6 +88,13 @@ TEST(Export, LoadIsBitIdentical) {
   EXPECT_EQ(b.camera.serial, "750612070851");
   EXPECT_TRUE((b.workspace_min.array() < b.workspace_max.array()).all());
   EXPECT_EQ(b.tracker.kind, perception::TrackerKind::kEndEffector);
+  // The longest robot phase among the dataset's episodes (deploy's default time limit).
+  double longest = 0;
+  const nlohmann::json dataset_json = nlohmann::json::parse(read_file(test::tiny_dataset() / "dataset.json"));
+  for (const auto& e : dataset_json.at("episodes"))
+    longest = std::max(longest, (e.at("frames").get<double>() - e.at("robot_start_index").get<double>()) / b.control_hz);
+  EXPECT_GT(longest, 0);
+  EXPECT_NEAR(b.demo_robot_s_max, longest, 1e-9);
 }
 
 TEST(Export, CorruptWeightsAreRefused) {

@@ -39,7 +39,8 @@ nlohmann::json TrainConfig::to_json() const {
           {"seed", seed},
           {"threads", threads},
           {"random_drop", random_drop},
-          {"se3_augment", se3_augment}};
+          {"se3_augment", se3_augment},
+          {"image_shift_px", image_shift_px}};
 }
 
 TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& where) {
@@ -70,11 +71,13 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   get("threads", c.threads);
   get("random_drop", c.random_drop);
   get("se3_augment", c.se3_augment);
+  get("image_shift_px", c.image_shift_px);
   auto fail = [&](const std::string& key, const std::string& why) {
     throw Error("training config key '" + key + "' " + why, ErrorContext{where, {}, "train." + key, {}});
   };
   if (c.steps < 1) fail("steps", "must be >= 1");
   if (c.batch_size < 1) fail("batch_size", "must be >= 1");
+  if (c.image_shift_px < 0 || c.image_shift_px > 64) fail("image_shift_px", "must be in 0..64");
   if (!(c.lr > 0)) fail("lr", "must be > 0");
   if (c.warmup_steps < 0) fail("warmup_steps", "must be >= 0");
   if (c.val_every < 1 || c.checkpoint_every < 1) fail("checkpoint_every", "and val_every must be >= 1");
@@ -166,6 +169,7 @@ std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const T
   dataset::AugmentOptions aug;
   aug.random_drop = c.random_drop;
   aug.se3 = c.se3_augment;
+  aug.image_shift_px = c.image_shift_px;
   const int64_t n = ds.size(dataset::Split::kTrain);
   std::vector<dataset::Sample> samples;
   for (int i = 0; i < c.batch_size; ++i) {

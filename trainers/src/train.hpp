@@ -37,6 +37,7 @@ struct TrainConfig {
   int threads = 2;
   bool random_drop = true;             // the paper's async-lag augmentation (Sec. III-D)
   bool se3_augment = false;            // cloud policies: rotation about z and xy shift
+  int image_shift_px = 0;              // image policies: random translation by up to N px
 
   nlohmann::json to_json() const;
   static TrainConfig from_json(const nlohmann::json& j, const std::string& where = "");

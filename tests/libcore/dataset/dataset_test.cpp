@@ -4,6 +4,8 @@
 #include "libcore/dataset/dataset.hpp"
 
 #include <gtest/gtest.h>
+#include <algorithm>
+#include <opencv2/core.hpp>
 
 #include "formats/ingest/ingest.hpp"
 #include "libcore/base/error.hpp"
@@ -169,6 +171,41 @@ TEST(Dataset, TrainingSamplesDrawDropsValidationNever) {
   }
   EXPECT_EQ(drops.size(), 6u) << "every drop in U{0..5} occurs";
   EXPECT_THROW(ds.sample(Split::kVal, 1000, rng), Error);
+}
+
+TEST(Dataset, ImageShiftMovesContentAndReplicatesEdges) {
+  cv::Mat img(6, 8, CV_8UC3);
+  for (int y = 0; y < 6; ++y)
+    for (int x = 0; x < 8; ++x) img.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uint8_t>(x), static_cast<uint8_t>(y), 7);
+  const cv::Mat s = shift_image(img, 2, -1);
+  ASSERT_EQ(s.size(), img.size());
+  for (int y = 0; y < 6; ++y)
+    for (int x = 0; x < 8; ++x) {
+      // Output (x, y) shows input (x - 2, y + 1), clamped to the image (replicated edge).
+      const int sx = std::clamp(x - 2, 0, 7), sy = std::clamp(y + 1, 0, 5);
+      EXPECT_EQ(s.at<cv::Vec3b>(y, x), img.at<cv::Vec3b>(sy, sx)) << x << "," << y;
+    }
+  EXPECT_EQ(cv::norm(shift_image(img, 0, 0), img, cv::NORM_INF), 0);
+}
+
+TEST(Dataset, ImageShiftAugmentsTrainingSamplesOnlyAndOnlyTheImage) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  AugmentOptions aug;
+  aug.random_drop = false;
+  aug.image_shift_px = 3;
+  std::mt19937_64 rng(3);
+  int shifted = 0;
+  for (int i = 0; i < 20; ++i) {
+    const Sample s = ds.sample(Split::kTrain, 15, rng, aug);
+    const Sample plain = ds.sample_at(s.episode, s.frame, 0);
+    EXPECT_EQ(s.actions, plain.actions);
+    EXPECT_EQ(s.tracks, plain.tracks);
+    ASSERT_EQ(s.image.size(), plain.image.size());
+    shifted += cv::norm(s.image, plain.image, cv::NORM_INF) > 0;
+    const Sample v = ds.sample(Split::kVal, 3, rng, aug);
+    EXPECT_EQ(cv::norm(v.image, ds.sample_at(v.episode, v.frame, 0).image, cv::NORM_INF), 0) << "validation is never shifted";
+  }
+  EXPECT_GT(shifted, 10) << "most draws of U{-3..3}^2 move the image";
 }
 
 TEST(Dataset, Se3AugmentationMovesActionsAndTracksConsistently) {

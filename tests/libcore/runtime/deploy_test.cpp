@@ -215,6 +215,27 @@ TEST(Deploy, WatchdogHoldsTheArmWhenObservationsStop) {
   EXPECT_EQ(st.queries, 6);  // steps 0, 4, 8, 20, 24, 28 (12 and 16 had no observation)
 }
 
+TEST(Deploy, TrialTimeLimitComesFromTheDemonstrations) {
+  PolicySpec spec = probe_spec("add_salt");
+  spec.uses_tracks = false;
+  EXPECT_DOUBLE_EQ(trial_time_limit_s(0, spec), 150.0);  // no demonstrations known
+  spec.demo_robot_s_max = 3.0;
+  EXPECT_DOUBLE_EQ(trial_time_limit_s(0, spec), 10.0);   // never below 10 s
+  spec.demo_robot_s_max = 6.5;
+  EXPECT_DOUBLE_EQ(trial_time_limit_s(0, spec), 13.0);
+  EXPECT_DOUBLE_EQ(trial_time_limit_s(4.0, spec), 4.0);  // an explicit limit wins
+  // A policy that keeps moving (never idle) is stopped at the derived limit: 13 s = 130 steps.
+  ProbePolicy probe(spec, /*drift_m=*/0.0005);
+  DeployOptions o = quick("add_salt", 1);
+  o.idle_stop_s = 0;
+  const DeployReport r = run_deploy(o, probe);
+  EXPECT_DOUBLE_EQ(r.max_episode_s, 13.0);
+  EXPECT_EQ(r.steps, 130);
+  EXPECT_EQ(DeployReport::from_json(r.to_json()).max_episode_s, 13.0);
+  o.max_episode_s = -1;
+  EXPECT_THROW(run_deploy(o, probe), Error);
+}
+
 TEST(Deploy, RecordWritesEveryRolloutAsAValidStoreEpisode) {
   const fs::path store_dir = temp_dir("record");
   ProbePolicy probe(probe_spec("add_salt"));
