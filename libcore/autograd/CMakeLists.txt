@@ -5,6 +5,7 @@ add_library(histpol_autograd
   tensor.cpp
   parallel.cpp
   gemm_kernel.cpp
+  conv_kernel.cpp
   variable.cpp
   ops_elementwise.cpp
   ops_reduce.cpp

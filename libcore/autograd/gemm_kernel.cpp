@@ -21,7 +21,7 @@ namespace histpol::ag::detail {
 
 namespace {
 
-constexpr int64_t kMR = 12, kNR = 32, kKC = kSgemmKBlock, kMC = 144, kNC = 3072;
+constexpr int64_t kMR = kSgemmMR, kNR = kSgemmNR, kKC = kSgemmKBlock, kMC = 144, kNC = 3072;
 
 // c[i, j] (+)= sum_p a[p * 12 + i] * b[p * 32 + j] for i < M and the columns j < 32 whose bits
 // are set in (mask1 << 16 | mask0). M < 12 serves the bottom edge without computing padding
@@ -169,6 +169,12 @@ struct Buffers {
   }
 };
 
+// One set per thread, shared by every entry point (none of them nests inside another).
+Buffers& thread_buffers() {
+  thread_local Buffers buf;
+  return buf;
+}
+
 }  // namespace
 
 // HISTPOL_GEMM=eigen falls back to Eigen's GEMM, to tell kernel effects from model effects.
@@ -224,7 +230,7 @@ bool zero_size(int64_t m, int64_t n, int64_t k, float* c, int64_t ldc, bool accu
 void sgemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const float* a,
            int64_t lda, const float* b, int64_t ldb, float* c, int64_t ldc, bool accumulate) {
   if (zero_size(m, n, k, c, ldc, accumulate)) return;
-  thread_local Buffers buf;
+  Buffers& buf = thread_buffers();
   const bool direct_a = n <= kDirectAMaxN;
   for (int64_t jc = 0; jc < n; jc += kNC) {
     const int64_t nc = std::min(kNC, n - jc);
@@ -251,7 +257,7 @@ void pack_b_all(bool trans_b, const float* b, int64_t ldb, int64_t n, int64_t k,
 void sgemm_prepacked(bool trans_a, int64_t m, int64_t n, int64_t k, const float* a, int64_t lda,
                      const float* packed_b, float* c, int64_t ldc, bool accumulate) {
   if (zero_size(m, n, k, c, ldc, accumulate)) return;
-  thread_local Buffers buf;
+  Buffers& buf = thread_buffers();
   const bool direct_a = n <= kDirectAMaxN;
   const int64_t npad = (n + kNR - 1) / kNR * kNR;
   for (int64_t pc = 0; pc < k; pc += kKC) {
@@ -260,6 +266,55 @@ void sgemm_prepacked(bool trans_a, int64_t m, int64_t n, int64_t k, const float*
     multiply_block(trans_a, direct_a, m, n, pc, std::min(kKC, k - pc), a, lda,
                    packed_b + pc * npad, c, ldc, accumulate || pc > 0, buf.a);
   }
+}
+
+int64_t packed_a_floats(int64_t m, int64_t k) { return (m + kMR - 1) / kMR * kMR * k; }
+
+void pack_a_all(bool trans_a, const float* a, int64_t lda, int64_t m, int64_t k, float* packed) {
+  const int64_t mpad = (m + kMR - 1) / kMR * kMR;
+  for (int64_t pc = 0; pc < k; pc += kKC) {
+    pack_a(trans_a, a, lda, 0, m, pc, std::min(kKC, k - pc), packed + pc * mpad);
+  }
+}
+
+void sgemm_panels(int64_t m, int64_t n, int64_t k, const float* packed_a,
+                  const PanelPacker* pack_a_fn, PanelPacker pack_b_fn, float* c, int64_t ldc,
+                  bool accumulate) {
+  if (zero_size(m, n, k, c, ldc, accumulate)) return;
+  Buffers& buf = thread_buffers();
+  const int64_t mpad = (m + kMR - 1) / kMR * kMR;
+  for (int64_t jc = 0; jc < n; jc += kNC) {
+    const int64_t nc = std::min(kNC, n - jc);
+    for (int64_t pc = 0; pc < k; pc += kKC) {
+      const int64_t kc = std::min(kKC, k - pc);
+      pack_b_fn(jc, nc, pc, kc, buf.b);
+      for (int64_t ic = 0; ic < m; ic += kMC) {
+        const int64_t mc = std::min(kMC, m - ic);
+        const float* ap = packed_a + pc * mpad + ic * kc;
+        if (packed_a == nullptr) {
+          (*pack_a_fn)(ic, mc, pc, kc, buf.a);
+          ap = buf.a;
+        }
+        // multiply_block's packed path for this one row block (ic already applied).
+        for (int64_t jr = 0; jr < nc; jr += kNR) {
+          const int64_t nr = std::min(kNR, nc - jr);
+          const uint32_t cols = nr == kNR ? 0xFFFFFFFFu : (1u << nr) - 1;
+          const auto mask0 = static_cast<__mmask16>(cols);
+          const auto mask1 = static_cast<__mmask16>(cols >> 16);
+          for (int64_t ir = 0; ir < mc; ir += kMR) {
+            kKernels<true>[std::min(kMR, mc - ir)](kc, ap + ir * kc, 0, 0, buf.b + jr * kc,
+                                                   c + (ic + ir) * ldc + jc + jr, ldc,
+                                                   accumulate || pc > 0, mask0, mask1);
+          }
+        }
+      }
+    }
+  }
+}
+
+void pack_transposed(const float* src, int64_t ld, int64_t rows, int64_t kc, float* dst,
+                     int64_t width) {
+  transpose_pack(src, ld, rows, kc, dst, width);
 }
 
 #else  // no AVX-512: parallel.cpp keeps Eigen's GEMM
@@ -279,6 +334,14 @@ void sgemm_prepacked(bool, int64_t, int64_t, int64_t, const float*, int64_t, con
                      float*, int64_t, bool) {
   std::abort();
 }
+
+int64_t packed_a_floats(int64_t, int64_t) { std::abort(); }
+void pack_a_all(bool, const float*, int64_t, int64_t, int64_t, float*) { std::abort(); }
+void sgemm_panels(int64_t, int64_t, int64_t, const float*, const PanelPacker*, PanelPacker,
+                  float*, int64_t, bool) {
+  std::abort();
+}
+void pack_transposed(const float*, int64_t, int64_t, int64_t, float*, int64_t) { std::abort(); }
 
 #endif
 

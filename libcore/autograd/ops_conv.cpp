@@ -1,6 +1,8 @@
-// Convolution and pooling. conv2d lowers the whole batch to one im2col matrix with one row per
-// output pixel, so forward and both weight/input gradients are each a single large GEMM rather
-// than N small ones. conv1d and max_pool1d are the 2-d kernels with a height of 1.
+// Convolution and pooling. conv2d lowers the whole batch to one NHWC im2col matrix with one row
+// per output pixel, so forward and both weight/input gradients are each a single large GEMM
+// rather than N small ones; float32 layers with few input channels (an RGB stem) run the direct,
+// implicit-GEMM kernels of conv_kernel.hpp on the NCHW tensors instead (detail::use_direct_conv).
+// conv1d and max_pool1d are the 2-d kernels with a height of 1.
 #include <algorithm>
 #include <limits>
 #include <type_traits>
@@ -10,6 +12,7 @@
 #include <immintrin.h>
 #endif
 
+#include "libcore/autograd/conv_kernel.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
 
@@ -150,6 +153,66 @@ void col2im(const Geometry& g, const T* col, T* dx) {
   });
 }
 
+// A sum in 16 interleaved partial sums (lane l takes elements l, l + 16, ... of each run),
+// added up in a fixed order at the end: vectorisable, unlike one running sum, and still the same
+// order for any thread count.
+template <class T>
+struct LaneSum {
+  T lane[16] = {};
+  void add(const T* v, int64_t n) {
+    int64_t i = 0;
+    for (; i + 16 <= n; i += 16)
+      for (int l = 0; l < 16; ++l) lane[l] += v[i + l];
+    for (int l = 0; i < n; ++i, ++l) lane[l] += v[i];
+  }
+  T total() const {
+    T s = 0;
+    for (T v : lane) s += v;
+    return s;
+  }
+};
+
+// dbias[o] = the sum of gout over samples and pixels.
+template <class T>
+void conv_bias_grad(GradNode& n, const T* gout, int64_t N, int64_t O, int64_t P) {
+  write_grad<T>(n, 2, Shape{O}, [&](T* db, bool acc) {
+    parallel_for(O, 1, [&](int64_t lo, int64_t hi) {
+      for (int64_t o = lo; o < hi; ++o) {
+        LaneSum<T> s;
+        for (int64_t i = 0; i < N; ++i) s.add(gout + (i * O + o) * P, P);
+        db[o] = acc ? db[o] + s.total() : s.total();
+      }
+    });
+  });
+}
+
+// float32 through conv_kernel.hpp: no im2col matrix, no layout transposes.
+Var conv2d_direct(const Var& x, const Var& weight, const Var& bias, const Geometry& g) {
+  const detail::ConvShape s{g.N,  g.C,  g.H,  g.W,  weight.size(0), g.KH, g.KW,
+                            g.SH, g.SW, g.PH, g.PW, g.OH,           g.OW};
+  const bool has_bias = bias.defined();
+  Tensor out = Tensor::empty({g.N, s.O, g.OH, g.OW});
+  detail::conv2d_direct_forward(s, x.data().data<float>(), weight.data().data<float>(),
+                                has_bias ? bias.data().data<float>() : nullptr,
+                                out.data<float>());
+  Tensor keep_x = weight.requires_grad() ? x.data() : Tensor();
+  Tensor keep_w = x.requires_grad() ? weight.data() : Tensor();
+  const Var& b_or_x = has_bias ? bias : x;
+  return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape(), sx = x.shape()](
+                                                    const Tensor& gout, GradNode& n) {
+    const float* pg = gout.data<float>();
+    write_grad<float>(n, 1, sw, [&](float* dw, bool acc) {
+      detail::conv2d_direct_backward_weight(s, pg, keep_x.data<float>(), dw, acc);
+    });
+    if (has_bias) conv_bias_grad<float>(n, pg, s.N, s.O, s.OH * s.OW);
+    if (n.needs(0)) {
+      Tensor dx = Tensor::empty(sx);
+      detail::conv2d_direct_backward_input(s, pg, keep_w.data<float>(), dx.data<float>());
+      n.add_grad(0, dx);
+    }
+  });
+}
+
 Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, int64_t sw,
                 int64_t ph, int64_t pw) {
   if (weight.ndim() != 4 || x.ndim() != 4 || weight.size(1) != x.size(1)) {
@@ -161,6 +224,11 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
   const int64_t O = weight.size(0), ckk = g.C * g.KH * g.KW, P = g.OH * g.OW, KK = g.KH * g.KW;
   const bool has_bias = bias.defined();
   if (has_bias && (bias.ndim() != 1 || bias.size(0) != O)) throw Error("conv: bias size mismatch");
+  // Which layers run direct: conv_kernel.hpp (few input channels, where im2col and the layout
+  // transposes of a large, thin image cost more than its FLOPs).
+  if (x.dtype() == DType::kF32 && weight.dtype() == DType::kF32 && detail::use_direct_conv(ckk)) {
+    return conv2d_direct(x, weight, bias, g);
+  }
   return dispatch_float(x.dtype(), [&]<class T>() {
     Tensor col = Tensor::empty({g.N * P, ckk}, x.dtype());
     {
@@ -217,23 +285,21 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
         write_grad<T>(n, 2, Shape{O}, [&](T* db, bool acc) {
           parallel_for(O, 1, [&](int64_t lo, int64_t hi) {
             for (int64_t o = lo; o < hi; ++o) {
-              T s = 0;
-              const T* row = pgt + o * g.N * P;
-              for (int64_t i = 0; i < g.N * P; ++i) s += row[i];
-              db[o] = acc ? db[o] + s : s;
+              LaneSum<T> s;
+              s.add(pgt + o * g.N * P, g.N * P);
+              db[o] = acc ? db[o] + s.total() : s.total();
             }
           });
         });
       }
-      if (n.needs(0)) {
-        Tensor dcol = Tensor::empty({g.N * P, ckk}, gout.dtype());
-        gemm<T>(true, false, g.N * P, ckk, O, pgt, keep_w.data<T>(), dcol.data<T>(), false);
-        Tensor dx_nhwc = Tensor::zeros({g.N, g.H, g.W, g.C}, gout.dtype());
-        col2im(g, dcol.data<T>(), dx_nhwc.data<T>());
-        Tensor dx = Tensor::empty({g.N, g.C, g.H, g.W}, gout.dtype());
-        to_channels_last(g, dx_nhwc.data<T>(), dx.data<T>(), true);
-        n.add_grad(0, dx);
-      }
+      if (!n.needs(0)) return;
+      Tensor dcol = Tensor::empty({g.N * P, ckk}, gout.dtype());
+      gemm<T>(true, false, g.N * P, ckk, O, pgt, keep_w.data<T>(), dcol.data<T>(), false);
+      Tensor dx_nhwc = Tensor::zeros({g.N, g.H, g.W, g.C}, gout.dtype());
+      col2im(g, dcol.data<T>(), dx_nhwc.data<T>());
+      Tensor dx = Tensor::empty({g.N, g.C, g.H, g.W}, gout.dtype());
+      to_channels_last(g, dx_nhwc.data<T>(), dx.data<T>(), true);
+      n.add_grad(0, dx);
     });
   });
 }

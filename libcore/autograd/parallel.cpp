@@ -136,6 +136,7 @@ void set_num_threads(int threads) { g_threads = std::max(1, threads); }
 int num_threads() { return g_threads; }
 int64_t gemm_flops() { return g_gemm_flops.load(); }
 void reset_gemm_flops() { g_gemm_flops.store(0); }
+void count_gemm_flops(int64_t flops) { g_gemm_flops.fetch_add(flops, std::memory_order_relaxed); }
 
 void parallel_for(int64_t n, int64_t grain, FunctionRef<void(int64_t, int64_t)> body) {
   if (n <= 0) return;

@@ -48,6 +48,7 @@ void parallel_for(int64_t n, int64_t grain, FunctionRef<void(int64_t, int64_t)> 
 // GEMM floating-point operations (2*m*n*k per call) since the last reset, for benchmarks.
 int64_t gemm_flops();
 void reset_gemm_flops();
+void count_gemm_flops(int64_t flops);  // for GEMMs that bypass gemm() (the direct convolution)
 
 template <class T>
 void gemm(bool trans_a, bool trans_b, int64_t m, int64_t n, int64_t k, const T* a, const T* b,
