@@ -12,6 +12,7 @@ add_library(histpol_perception
   pcl_bridge.cpp
   point_tracker.cpp
   redetection.cpp
+  occluder_motion.cpp
   track_file.cpp
   track_stage.cpp
 )

@@ -99,6 +99,20 @@ DepthScore score_pose(const SurfaceModel& model, const Eigen::Matrix4d& T, const
   return s;
 }
 
+bool in_contact(const SurfaceModel& a, const Eigen::Matrix4d& T_a, const SurfaceModel& b, const Eigen::Matrix4d& T_b,
+                double distance_m) {
+  if (a.points.empty() || b.points.empty()) return false;
+  std::vector<Eigen::Vector3d> pb(b.points.size());
+  for (size_t j = 0; j < b.points.size(); ++j) pb[j] = apply(T_b, b.points[j]);
+  const double d2 = distance_m * distance_m;
+  for (const Eigen::Vector3d& m : a.points) {
+    const Eigen::Vector3d x = apply(T_a, m);
+    for (const Eigen::Vector3d& y : pb)
+      if ((x - y).squaredNorm() < d2) return true;
+  }
+  return false;
+}
+
 DepthAlignSummary align_to_depth(const SurfaceModel& model, const Eigen::Matrix4d& initial, const DepthView& view,
                                  const std::vector<Eigen::Vector3d>& point_model,
                                  const std::vector<Eigen::Vector3d>& point_observed, const DepthAlignOptions& o) {

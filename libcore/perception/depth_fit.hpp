@@ -49,6 +49,10 @@ struct DepthScore {
 };
 DepthScore score_pose(const SurfaceModel& model, const Eigen::Matrix4d& T, const DepthView& view, double tolerance_m);
 
+// Whether the two surfaces, at their poses, come within `distance_m` of each other (touch).
+bool in_contact(const SurfaceModel& a, const Eigen::Matrix4d& T_a, const SurfaceModel& b, const Eigen::Matrix4d& T_b,
+                double distance_m);
+
 struct DepthAlignOptions {
   int iterations = 5;
   double association_m = 0.03;   // first iteration; halves down to `association_min_m`

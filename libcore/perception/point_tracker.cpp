@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <memory>
+#include <optional>
 #include <random>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
@@ -11,6 +12,7 @@
 #include "libcore/base/error.hpp"
 #include "libcore/base/pose.hpp"
 #include "libcore/perception/depth_fit.hpp"
+#include "libcore/perception/occluder_motion.hpp"
 #include "libcore/perception/redetection.hpp"
 
 namespace histpol::perception {
@@ -32,11 +34,23 @@ struct ObjectState {
   std::vector<cv::Point2f> key_px;
   std::vector<uint8_t> key_valid;
   ObjectAppearance appearance;  // for re-detection
+  bool has_twin = false;        // another object looks the same (identical boxes)
   SurfaceModel surface;  // dense first-frame surface for depth scoring and ICP
   // Held by the gripper: it moved with the end effector in the last frames, so it keeps moving
   // with it while the gripper hides it.
   int attach_votes = 0;
   bool attached = false;
+  // Covered by something (the human hand) in the last frame: where, to follow it if it carries
+  // the object away.
+  OccluderSample occluder;
+  bool hand_carried = false;  // moved with its occluder and not released since
+  bool hand_step = false;     // this frame's prediction is the occluder's motion
+  bool contact_step = false;  // moved with a touching object this frame
+  // Support: an object that started on the table and is not carried rests on it (gravity along
+  // the base frame's -z), which fixes what neither Lucas-Kanade nor the depth sees.
+  // (`prev_tcp` is this frame's TCP once update() has read it.)
+  double rest_z = 0;          // lowest first-frame surface point (base z)
+  bool on_table = false;
 };
 
 double depth_at(const cv::Mat& depth, double u, double v, double scale) { return median_depth_m(depth, u, v, scale); }
@@ -133,14 +147,121 @@ struct OnlineTracker::State {
     return D.topRightCorner<3, 1>().norm() > 0.003 || Eigen::AngleAxisd(Eigen::Matrix3d(D.topLeftCorner<3, 3>())).angle() > 0.03;
   }
 
+  OccluderOptions occluder_options() const {
+    OccluderOptions o;
+    o.nearer_m = opt.visibility_depth_m;
+    return o;
+  }
+  // Each object's occluder translation since the last frame (one batched Lucas-Kanade call on
+  // the occluder pixels of all objects), where it could be estimated.
+  std::vector<std::optional<Eigen::Vector3d>> occluder_motions(const std::vector<cv::Mat>& cur) const {
+    std::vector<std::optional<Eigen::Vector3d>> out(objects.size());
+    if (opt.kind != TrackerKind::k3d || !opt.occluder_hypothesis) return out;
+    std::vector<cv::Point2f> from, to;
+    for (const ObjectState& o : objects) from.insert(from.end(), o.occluder.px.begin(), o.occluder.px.end());
+    to = from;
+    std::vector<uint8_t> ok;
+    track_lk(cur, from, to, ok);
+    size_t offset = 0;
+    for (size_t k = 0; k < objects.size(); ++k) {
+      const size_t n = objects[k].occluder.px.size();
+      if (n > 0)
+        out[k] = occluder_translation(objects[k].occluder, {to.begin() + static_cast<long>(offset), to.begin() + static_cast<long>(offset + n)},
+                                      {ok.begin() + static_cast<long>(offset), ok.begin() + static_cast<long>(offset + n)}, *view,
+                                      occluder_options());
+      offset += n;
+    }
+    return out;
+  }
+  // The hand picks an object up: first it covers the object (its points are hidden, so
+  // Lucas-Kanade cannot follow), then the object leaves its place with the hand. The occluder's
+  // motion becomes the prediction when the depth sees through the object's last pose and
+  // explains the moved pose at least as well; it stays the prediction (carried) until the depth
+  // explains the object's own prediction clearly better (released) or nothing covers it.
+  void predict_with_occluder(ObjectState& o, const std::optional<Eigen::Vector3d>& hand, Eigen::Matrix4d& predicted) {
+    if (!opt.occluder_hypothesis || o.attached) return;
+    if (!hand) {
+      o.hand_carried = false;
+      return;
+    }
+    if (hand->norm() < 0.003) return;  // the hand holds still: nothing to tell
+    Eigen::Matrix4d with_hand = o.T;
+    with_hand.topRightCorner<3, 1>() += *hand;
+    const int keep = depth_support(o, predicted), carried = depth_support(o, with_hand);
+    const int margin = std::max<int>(3, static_cast<int>(o.surface.points.size()) / 10);
+    if (o.hand_carried && keep > carried + margin) {
+      o.hand_carried = false;
+      return;
+    }
+    const int keep_through = score_pose(o.surface, predicted, *view, opt.departure_m).through;
+    if (o.hand_carried || (carried > keep && keep_through >= std::max(3, margin / 3))) {
+      predicted = with_hand;
+      o.hand_carried = o.hand_step = true;
+    }
+  }
+
+  // Objects in contact move together: a box lifted by its lid, whose own texture Lucas-Kanade
+  // cannot follow (stripes along the motion) while the hand covers its top. Each object is tried
+  // with the motion of each touching object that moved this frame; the motion is taken when,
+  // refined by ICP, it explains the depth clearly better than the object's own fit.
+  void follow_contacts(const std::vector<Eigen::Matrix4d>& T_before, const TrackerFrame& f) {
+    for (size_t a = 0; a < objects.size(); ++a) {
+      ObjectState& o = objects[a];
+      if (o.surface.points.empty()) continue;
+      const int own = depth_support(o, o.T);
+      int best_score = own + std::max<int>(opt.depth_min_support, static_cast<int>(o.surface.points.size()) / 5);
+      Eigen::Matrix4d best_T, best_motion;
+      bool found = false;
+      for (size_t b = 0; b < objects.size(); ++b) {
+        const ObjectState& p = objects[b];
+        if (b == a || p.lost_frames > 0 || !moving_prediction(T_before[b], p.T)) continue;
+        if (!in_contact(o.surface, T_before[a], p.surface, T_before[b], opt.contact_m)) continue;
+        const Eigen::Matrix4d motion = p.T * rigid_inverse(T_before[b]);
+        const Eigen::Matrix4d T = align_to_depth(o.surface, motion * T_before[a], *view, {}, {}, icp_options()).T;
+        const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);
+        if (d.support - d.through > best_score && d.support >= opt.depth_min_support && 4 * d.through <= d.support)
+          best_score = d.support - d.through, best_T = T, best_motion = motion, found = true;
+      }
+      if (found) place(o, best_T, damped(best_motion, opt.velocity_damping), f), o.contact_step = true;
+    }
+  }
+
+  // An object that started on the table and is neither held nor carried settles back onto it
+  // when it floats above its resting height: a box set down by the hand slides vertically along
+  // its own front face unseen (vertical stripes for Lucas-Kanade, a plane for the depth), and an
+  // object dropped into a box falls out of view. The lowered pose must explain the depth as
+  // well as the current one, so a visibly lifted object stays where it is seen.
+  void settle(ObjectState& o) {
+    if (!opt.support_prior || !o.on_table || o.attached || o.hand_carried || o.contact_step || o.surface.points.empty())
+      return;
+    // Within the gripper's reach the object may be held before its motion shows it.
+    if (prev_tcp_valid && (geometry::transform_point(o.T, o.surface.centroid) - prev_tcp.topRightCorner<3, 1>()).norm() < opt.gripper_reach_m)
+      return;
+    double z_min = 1e9;
+    for (const Eigen::Vector3d& m : o.surface.points) z_min = std::min(z_min, geometry::transform_point(o.T, m).z());
+    const double dz = z_min - o.rest_z;
+    if (dz < 0.003 || dz > opt.max_fall_m) return;
+    Eigen::Matrix4d lowered = o.T;
+    lowered(2, 3) -= dz;
+    if (depth_support(o, lowered) + 2 < depth_support(o, o.T)) return;
+    o.T = lowered;
+    o.velocity(2, 3) = 0;
+  }
+
   void anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f);
   // A lost object is searched for in the whole frame (redetection.hpp) and re-placed there.
   // Pixels the other tracked objects explain are not candidates: identical objects (the Guess
   // boxes and lids) would otherwise re-detect this one on its twin.
   void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed) {
     if (o.appearance.descriptors.rows < opt.redetect_min_inliers) return;
-    if (const auto T = redetector.find(o.appearance, gray, frames, explained_pixels(o, f), *view, seed))
-      place(o, *T, Eigen::Matrix4d::Identity(), f);
+    const auto T = redetector.find(o.appearance, gray, frames, explained_pixels(o, f), *view, seed);
+    if (!T) return;
+    // An object with a look-alike is only re-detected near where it was lost: far away the match
+    // is as likely its twin (the Guess boxes after a shuffle), and a wrong identity is worse
+    // than a lost track.
+    const double jump = (geometry::transform_point(*T, o.surface.centroid) - geometry::transform_point(o.T, o.surface.centroid)).norm();
+    if (o.has_twin && jump > opt.twin_redetect_radius_m) return;
+    place(o, *T, Eigen::Matrix4d::Identity(), f);
   }
   cv::Mat explained_pixels(const ObjectState& self, const TrackerFrame& f) const;
   void place(ObjectState& o, const Eigen::Matrix4d& T, const Eigen::Matrix4d& velocity, const TrackerFrame& f);
@@ -295,8 +416,8 @@ struct OnlineTracker::State {
       fitted = step < opt.max_step_m;
     }
     bool carried = false;
-    if (!fitted && o.attached && tcp_moved) {
-      // Hidden in the gripper: it moves with the end effector; seen when the depth agrees.
+    if (!fitted && ((o.attached && tcp_moved) || o.hand_step)) {
+      // Hidden in the gripper or the hand: it moves with it; seen when the depth agrees.
       T_new = T_pred;
       const DepthScore d = score_pose(o.surface, T_new, *view, opt.inlier_m);
       carried = true;
@@ -503,6 +624,19 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
     }
     s.objects.push_back(std::move(o));
   }
+  if (s.opt.kind == TrackerKind::k3d) {
+    // The table is where the lowest objects stand; objects within 2 cm of it rest on it.
+    double table_z = 1e9;
+    for (ObjectState& o : s.objects) {
+      o.rest_z = 1e9;
+      for (const Eigen::Vector3d& p : o.surface.points) o.rest_z = std::min(o.rest_z, p.z());
+      table_z = std::min(table_z, o.rest_z);
+    }
+    for (ObjectState& o : s.objects) o.on_table = o.rest_z < table_z + 0.02;
+    for (size_t a = 0; a < s.objects.size(); ++a)
+      for (size_t b = 0; b < s.objects.size(); ++b)
+        if (a != b && look_alike(s.objects[a].appearance, s.objects[b].appearance)) s.objects[a].has_twin = true;
+  }
   s.prev_pyramid = s.pyramid(f.color_bgr);
   return s.output(f);
 }
@@ -538,6 +672,7 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
                 (s.tcp_motion.topRightCorner<3, 1>().norm() > 0.002 ||
                  Eigen::AngleAxisd(Eigen::Matrix3d(s.tcp_motion.topLeftCorner<3, 3>())).angle() > 0.02);
   s.prev_tcp_valid = tcp_valid;
+  const std::vector<std::optional<Eigen::Vector3d>> hand = s.occluder_motions(cur);
   for (size_t k = 0; k < s.objects.size(); ++k) {
     ObjectState& o = s.objects[k];
     predicted[k] = o.velocity * o.T;  // constant (damped) velocity
@@ -555,6 +690,8 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
       if (o.attached && keep > grip + margin) o.attached = false, o.attach_votes = 0;
       if (o.attached || (grip > keep + margin && keep_through >= std::max(3, margin / 3))) predicted[k] = with_gripper;
     }
+    o.hand_step = false;
+    if (s.opt.kind == TrackerKind::k3d) s.predict_with_occluder(o, hand[k], predicted[k]);
     for (size_t i = 0; i < o.px.size(); ++i) {
       cv::Point2f guess = o.px[i];
       uint8_t hidden = 0, seen = 1;
@@ -592,6 +729,8 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
     to[lk_index[j]] = lk_to[j];
     ok[lk_index[j]] = lk_ok[j];
   }
+  std::vector<Eigen::Matrix4d> T_before(s.objects.size());
+  for (size_t k = 0; k < s.objects.size(); ++k) T_before[k] = s.objects[k].T;
   size_t offset = 0;
   for (size_t k = 0; k < s.objects.size(); ++k) {
     ObjectState& o = s.objects[k];
@@ -619,6 +758,11 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
       if (o.locked[i]) o.last_2d_points[i] = s.lift(tracked[i], z, f.T_base_cam);
     }
   }
+  if (s.opt.kind == TrackerKind::k3d && s.opt.contact_motion) s.follow_contacts(T_before, f);
+  if (s.opt.kind == TrackerKind::k3d)
+    for (ObjectState& o : s.objects) s.settle(o), o.contact_step = false;
+  if (s.opt.kind == TrackerKind::k3d && s.opt.occluder_hypothesis)
+    for (ObjectState& o : s.objects) o.occluder = occluder_pixels(o.surface, o.T, view, s.occluder_options());
   s.prev_pyramid = cur;
   s.view = nullptr;
   return s.output(f);

@@ -44,6 +44,7 @@ struct TrackerOptions {
   bool keyframe_anchoring = true;   // also match against the last keyframe (removes drift)
   int redetect_every = 3;           // search the whole frame for a lost object every N frames (0: never)
   int redetect_min_inliers = 8;
+  double twin_redetect_radius_m = 0.08;  // an object with a look-alike is re-detected only this near its last pose
   bool gripper_hypothesis = true;   // predict held objects with the end effector's motion (TCP pose)
   bool depth_icp = true;            // refine each object's pose by point-to-plane ICP on the depth
   int surface_points = 120;         // dense first-frame surface samples per object for the depth fit
@@ -51,6 +52,12 @@ struct TrackerOptions {
   double departure_m = 0.005;       // depth this much beyond a pose shows the object has left it
   int depth_min_support = 10;       // a depth-only fit needs this many agreeing surface points ...
   double depth_min_fraction = 0.25; // ... and this share of its front-facing surface in view (occluders included)
+  bool occluder_hypothesis = true;  // predict an object the hand covers and carries with the hand's motion
+  bool support_prior = true;        // objects that started on the table rest on it unless carried (base -z is down)
+  double max_fall_m = 0.12;         // ... when floating at most this far above their resting height
+  double gripper_reach_m = 0.15;    // ... and farther than this from the TCP (it may hold them)
+  bool contact_motion = true;       // an object may move with a touching object that moved (box and lid)
+  double contact_m = 0.02;          // surfaces closer than this touch
   RigidFitOptions fit;
   std::vector<Eigen::Vector3d> ee_points_tcp = {{0, 0, 0}, {0, 0.03, 0}, {0, -0.03, 0}, {0, 0, -0.05}, {0, 0, -0.1}};
 };

@@ -7,6 +7,16 @@
 
 namespace histpol::perception {
 
+bool look_alike(const ObjectAppearance& a, const ObjectAppearance& b) {
+  if (a.descriptors.rows < 8 || b.descriptors.rows < 8) return false;
+  cv::BFMatcher matcher(cv::NORM_HAMMING);
+  std::vector<cv::DMatch> matches;
+  matcher.match(a.descriptors, b.descriptors, matches);
+  int close = 0;
+  for (const cv::DMatch& m : matches) close += m.distance < 40;
+  return 3 * close >= a.descriptors.rows;
+}
+
 Redetector::Redetector(const RedetectOptions& options) : opt_(options), orb_(cv::ORB::create(500)) {}
 
 ObjectAppearance Redetector::describe(const cv::Mat& gray, const cv::Mat& mask, const DepthView& view) {

@@ -30,6 +30,10 @@ struct ObjectAppearance {
   std::vector<Eigen::Vector3d> model;
 };
 
+// Whether two objects look the same: most of a's descriptors have a near-identical one in b
+// (identical textures give Hamming distances far below those of different surfaces).
+bool look_alike(const ObjectAppearance& a, const ObjectAppearance& b);
+
 class Redetector {
  public:
   explicit Redetector(const RedetectOptions& options = {});

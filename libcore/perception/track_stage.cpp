@@ -50,6 +50,13 @@ nlohmann::json tracker_config_json(const TrackStageOptions& o) {
       {"depth_min_support", t.depth_min_support},
       {"depth_min_fraction", t.depth_min_fraction},
       {"departure_m", t.departure_m},
+      {"twin_redetect_radius_m", t.twin_redetect_radius_m},
+      {"occluder_hypothesis", t.occluder_hypothesis},
+      {"support_prior", t.support_prior},
+      {"max_fall_m", t.max_fall_m},
+      {"gripper_reach_m", t.gripper_reach_m},
+      {"contact_motion", t.contact_motion},
+      {"contact_m", t.contact_m},
       {"loss", t.fit.loss == RigidFitOptions::Loss::kHuber ? "huber" : "cauchy"},
       {"loss_scale_m", t.fit.loss_scale_m},
       {"camera", o.camera},
@@ -348,6 +355,13 @@ perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
   t.departure_m = j.value("departure_m", t.departure_m);
   t.depth_min_support = j.value("depth_min_support", t.depth_min_support);
   t.depth_min_fraction = j.value("depth_min_fraction", t.depth_min_fraction);
+  t.twin_redetect_radius_m = j.value("twin_redetect_radius_m", 1e9);  // older files: re-detection anywhere
+  t.occluder_hypothesis = j.value("occluder_hypothesis", false);
+  t.support_prior = j.value("support_prior", false);
+  t.max_fall_m = j.value("max_fall_m", t.max_fall_m);
+  t.gripper_reach_m = j.value("gripper_reach_m", t.gripper_reach_m);
+  t.contact_motion = j.value("contact_motion", false);
+  t.contact_m = j.value("contact_m", t.contact_m);
   t.fit.loss = j.value("loss", std::string("huber")) == "cauchy" ? perception::RigidFitOptions::Loss::kCauchy
                                                                  : perception::RigidFitOptions::Loss::kHuber;
   t.fit.loss_scale_m = j.value("loss_scale_m", t.fit.loss_scale_m);

@@ -3,7 +3,8 @@
 // ground truth, so failures can be tied to moments of the episode (a shuffle, a pour).
 //   track_diagnose STORE [EPISODE|all] [key=value ...]
 // Keys set TrackerOptions fields (see parse_option); dump=DIR dump_from=F dump_to=F also write
-// those frames with the tracked points (circles, filled when visible) and the true ones (crosses). Timeline, one character per frame:
+// those frames with the tracked points (circles, filled when visible) and the true ones (crosses);
+// focus=NAME prints that object's mean error per frame. Timeline, one character per frame:
 //   ' ' no point of the object visible in the ground truth   '.' every visible point within 2 cm
 //   '1'..'9' that many visible points off by more than 2 cm   lower-case 'l' prefix: object lost
 // Frames are grouped by 10 with '|'.
@@ -45,6 +46,12 @@ bool parse_option(perception::TrackerOptions& o, const std::string& kv) {
   else if (k == "icp_iterations") o.icp_iterations = static_cast<int>(v);
   else if (k == "depth_min_support") o.depth_min_support = static_cast<int>(v);
   else if (k == "depth_min_fraction") o.depth_min_fraction = v;
+  else if (k == "contact") o.contact_motion = v != 0;
+  else if (k == "support") o.support_prior = v != 0;
+  else if (k == "twin_radius") o.twin_redetect_radius_m = v;
+  else if (k == "max_fall_m") o.max_fall_m = v;
+  else if (k == "occluder") o.occluder_hypothesis = v != 0;
+  else if (k == "contact_m") o.contact_m = v;
   else return false;
   return true;
 }
@@ -57,11 +64,12 @@ int main(int argc, char** argv) {
     return 2;
   }
   perception::TrackerOptions opt;
-  std::string dump;
+  std::string dump, focus;
   int dump_from = 0, dump_to = -1;
   for (int i = 3; i < argc; ++i) {
     const std::string a = argv[i];
     if (a.rfind("dump=", 0) == 0) dump = a.substr(5);
+    else if (a.rfind("focus=", 0) == 0) focus = a.substr(6);
     else if (a.rfind("dump_from=", 0) == 0) dump_from = std::atoi(a.c_str() + 10);
     else if (a.rfind("dump_to=", 0) == 0) dump_to = std::atoi(a.c_str() + 8);
     else if (!parse_option(opt, a)) {
@@ -120,6 +128,19 @@ int main(int argc, char** argv) {
           if (!truth.visible) continue;
           ++vis;
           bad += (out.points_base[static_cast<size_t>(n)][k] - truth.p_base).norm() >= 0.02;
+        }
+        if (!focus.empty() && queries[static_cast<size_t>(n)].name == focus && vis > 0) {
+          // Mean error of the visible points (cm) and its base-frame direction, per frame.
+          Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+          for (size_t k = 0; k < ids[static_cast<size_t>(n)].size(); ++k) {
+            const auto& [object, local] = ids[static_cast<size_t>(n)][k];
+            if (object < 0) continue;
+            const sim::PointState truth = gt.point_state(t, object, local);
+            if (truth.visible) mean += out.points_base[static_cast<size_t>(n)][k] - truth.p_base;
+          }
+          mean *= 100.0 / vis;
+          std::printf("  %s #%d err %.1f cm (x %.1f y %.1f z %.1f) shown %d/%d\n", focus.c_str(), t, mean.norm(), mean.x(),
+                      mean.y(), mean.z(), pred_vis, vis);
         }
         visible[static_cast<size_t>(n)] += vis;
         ok[static_cast<size_t>(n)] += vis - bad;
