@@ -184,6 +184,7 @@ Bundle load_bundle(const fs::path& dir) {
     b.objects = tracker.at("objects").get<std::vector<std::string>>();
     b.tracker = perception::tracker_options_from_json(tracker);
     b.sampling = perception::sampling_options_from_json(tracker);
+    b.oracle_tracks = tracker.value("oracle", false);
     if (b.config.uses_tracks() && (static_cast<int>(b.objects.size()) != b.config.num_objects ||
                                    b.sampling.points_per_object != b.config.points_per_object))
       throw Error("the tracker settings disagree with the policy's track shape", ErrorContext{where, {}, "tracker", hint});

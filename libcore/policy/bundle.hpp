@@ -52,6 +52,7 @@ struct Bundle {
   std::vector<std::string> objects;        // tracked objects, in training order
   perception::TrackerOptions tracker;
   perception::SamplingOptions sampling;
+  bool oracle_tracks = false;              // trained on ground-truth tracks (tracker "oracle": true)
   std::unique_ptr<Policy> model;           // weights loaded, eval mode
 };
 

@@ -29,6 +29,7 @@ class BundlePolicy : public ChunkPolicy {
     spec_.sampling = bundle_.sampling;
     spec_.normalization = bundle_.normalization;
     spec_.demo_robot_s_max = bundle_.demo_robot_s_max;
+    spec_.oracle_tracks = bundle_.oracle_tracks;
     // The bundle's box (the demonstrations' TCP range plus a margin), never wider than the
     // runtime's default safe workspace.
     spec_.safety.workspace_min = bundle_.workspace_min.cwiseMax(spec_.safety.workspace_min);

@@ -37,6 +37,7 @@ struct PolicySpec {
                                                 // points_per_object is ignored: the field above wins)
   SafetyOptions safety;                         // workspace box and per-step limits for the arm
   double demo_robot_s_max = 0;                  // longest demonstration's robot phase (0: unknown)
+  bool oracle_tracks = false;                   // tracks from the simulator's ground truth (oracle_tracks.hpp)
 };
 
 class ChunkPolicy {

@@ -75,6 +75,7 @@ DeployRuntime::~DeployRuntime() = default;
 
 void DeployRuntime::reset(uint64_t seed, sim::SimEnv& env) {
   tracker_.reset();
+  oracle_.reset();
   first_tracked_frame_ = -1;
   ensemble_.clear();
   safety_ = SafetyFilter(safety_options_);
@@ -108,7 +109,7 @@ const sim::CameraImage& DeployRuntime::camera(const sim::Observation& obs) const
 void DeployRuntime::feed_tracker(const sim::Observation& obs) {
   if (!spec_.uses_tracks) return;
   const bool fresh = !obs.cameras.empty();
-  if (!tracker_) {
+  if (!tracker_ && !oracle_) {
     if (!fresh) return;  // the trial's first frame has not arrived yet
     const sim::CameraImage& cam = camera(obs);
     const auto pinhole = geometry::PinholeCamera::from_K(cam.camera.K(), cam.camera.width, cam.camera.height);
@@ -132,9 +133,20 @@ void DeployRuntime::feed_tracker(const sim::Observation& obs) {
         queries.push_back({name, mask, perception::sample_points(mask, cam.depth_mm, sampling, name)});
       }
     }
-    tracker_ = std::make_unique<TrackRunner>(options_.tracking, spec_.tracker, pinhole, 1000.0);  // sim depth: mm
-    tracker_->start(cam.color_bgr, cam.depth_mm, cam.camera.T_base_cam.matrix(), obs.tcp, std::move(queries));
+    if (spec_.oracle_tracks) {
+      if (spec_.tracker.kind == perception::TrackerKind::kEndEffector)
+        throw Error("oracle tracks follow objects, not the end effector", ErrorContext{"", obs.frame, "tracker", {}});
+      oracle_ = std::make_unique<OracleTracks>(options_.tracking);
+      oracle_->start(*env_, queries);
+    } else {
+      tracker_ = std::make_unique<TrackRunner>(options_.tracking, spec_.tracker, pinhole, 1000.0);  // sim depth: mm
+      tracker_->start(cam.color_bgr, cam.depth_mm, cam.camera.T_base_cam.matrix(), obs.tcp, std::move(queries));
+    }
     first_tracked_frame_ = obs.frame;
+    return;
+  }
+  if (oracle_) {
+    fresh ? oracle_->push(*env_) : oracle_->push_missing();
     return;
   }
   if (!fresh) {
@@ -170,11 +182,11 @@ void DeployRuntime::query(const sim::Observation& obs) {
   auto proprio = dataset::pose_to_action(pose7_to_matrix(obs.tcp), obs.gripper_width_m);
   norm.normalize_action(proprio.data());
   for (int k = 0; k < dataset::kActionDim; ++k) s.proprio.push_back(static_cast<float>(proprio[k]));
-  if (tracker_) {
+  if (tracker_ || oracle_) {
     // The track history of frames [0, t) as training saw it, minus what the tracker has not
     // published yet (async): exactly the frames random drop removes in training.
     const int64_t t = obs.frame - first_tracked_frame_;
-    TrackHistory h = tracker_->history(t);
+    TrackHistory h = oracle_ ? oracle_->history(t) : tracker_->history(t);
     const dataset::TrackHistoryView view{h.points.data(), h.visible.data(), h.num_objects, h.points_per_object, h.frames};
     dataset::TrackFeatures f = dataset::track_features(view, h.frames, norm);
     s.num_objects = h.num_objects;
@@ -244,10 +256,14 @@ RuntimeStats DeployRuntime::finish_trial() {
     tracker_->drain();
     stats_.tracker = tracker_->stats();
   }
+  if (oracle_) stats_.tracker = oracle_->stats();
   stats_.safety = safety_.counters();
   return stats_;
 }
 
-TrackHistory DeployRuntime::tracks() { return tracker_ ? tracker_->drain() : TrackHistory{}; }
+TrackHistory DeployRuntime::tracks() {
+  if (oracle_) return oracle_->all();
+  return tracker_ ? tracker_->drain() : TrackHistory{};
+}
 
 }  // namespace histpol::runtime

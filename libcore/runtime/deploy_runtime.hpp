@@ -15,6 +15,7 @@
 
 #include "libcore/runtime/chunk_policy.hpp"
 #include "libcore/runtime/ensemble.hpp"
+#include "libcore/runtime/oracle_tracks.hpp"
 #include "libcore/runtime/safety.hpp"
 #include "libcore/runtime/track_runner.hpp"
 #include "libcore/sim/evaluate.hpp"
@@ -81,6 +82,7 @@ class DeployRuntime : public sim::Policy {
   SafetyOptions safety_options_;
   sim::SimEnv* env_ = nullptr;  // for the first frame's ground-truth masks
   std::unique_ptr<TrackRunner> tracker_;
+  std::unique_ptr<OracleTracks> oracle_;  // instead of tracker_ when spec.oracle_tracks
   int64_t first_tracked_frame_ = -1;
   TemporalEnsemble ensemble_;
   SafetyFilter safety_;

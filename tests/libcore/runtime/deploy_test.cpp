@@ -215,6 +215,36 @@ TEST(Deploy, WatchdogHoldsTheArmWhenObservationsStop) {
   EXPECT_EQ(st.queries, 6);  // steps 0, 4, 8, 20, 24, 28 (12 and 16 had no observation)
 }
 
+TEST(Deploy, OracleTracksFollowTheToyIntoItsBox) {
+  // guess_easy: during the pre-load the hand carries the toy into a box and closes it.
+  PolicySpec spec = probe_spec("guess_easy");
+  spec.oracle_tracks = true;
+  ProbePolicy probe(spec);
+  DeployOptions o = quick("guess_easy", 1);
+  o.idle_stop_s = 1.0;
+  const DeployReport r = run_deploy(o, probe);
+  ASSERT_FALSE(probe.samples.empty());
+  const dataset::Sample& s = probe.samples.front();  // the robot's first step: the whole pre-load
+  const auto objects = probe.spec().objects;
+  const int toy = static_cast<int>(std::find(objects.begin(), objects.end(), "toy") - objects.begin());
+  ASSERT_LT(toy, s.num_objects);
+  const double range = spec.normalization.rel_track_range[0];
+  for (int n = 0; n < s.num_objects; ++n)
+    for (int k = 0; k < s.points_per_object; ++k) {
+      const size_t track = static_cast<size_t>(n * s.points_per_object + k);
+      const size_t last = (track * s.history + static_cast<size_t>(s.history - 1)) * 3;
+      const double dx = s.tracks[last] * range, dy = s.tracks[last + 1] * spec.normalization.rel_track_range[1];
+      if (objects[static_cast<size_t>(n)] == "toy") {
+        EXPECT_GT(std::hypot(dx, dy), 0.1) << "the toy's oracle track reaches the box";
+        EXPECT_EQ(s.track_visible[track * s.history + static_cast<size_t>(s.history - 1)], 0) << "inside the closed box";
+      } else if (objects[static_cast<size_t>(n)].rfind("box_", 0) == 0) {
+        EXPECT_LT(std::hypot(dx, dy), 1e-4) << "the boxes stand still";
+      }
+    }
+  EXPECT_EQ(r.trials[0].lag_max, 0);
+  EXPECT_GT(r.tracker_hz, 0);
+}
+
 TEST(Deploy, TrialTimeLimitComesFromTheDemonstrations) {
   PolicySpec spec = probe_spec("add_salt");
   spec.uses_tracks = false;
