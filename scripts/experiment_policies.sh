@@ -1,18 +1,29 @@
 #!/usr/bin/env bash
 # The policy experiment of docs/results.md (issue 6): per task, 50 expert demonstrations ->
-# ingest -> 3D tracks -> dataset -> train HistACT, ACT and HistACT without random drop -> export
-# -> 20 closed-loop trials each on seeds disjoint from the training seeds.
-#   Result 1: HistACT vs ACT (synchronous tracking): decision accuracy with and without history.
+# ingest -> 3D tracks (+ oracle tracks of the same query points) -> datasets -> train HistACT,
+# ACT, HistACT without random drop and HistACT on oracle tracks -> export -> 20 closed-loop trials
+# each on seeds disjoint from the training seeds.
+#   Result 1: HistACT vs ACT (synchronous tracking): decision accuracy with and without history;
+#             HistACT on oracle tracks bounds what a perfect tracker would give.
 #   Result 2: asynchronous tracking with and without random-drop augmentation (paper Table III).
-# Usage: bash scripts/experiment_policies.sh [OUT]   (env: TASKS, DEMOS, STEPS, TRIALS)
-# Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt.
+# Usage: bash scripts/experiment_policies.sh [OUT]
+#   env: TASKS, DEMOS (50), STEPS (3000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 0),
+#        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
+#        (default "act hist_act hist_act_nodrop hist_act_oracle")
+# Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
+# training wall times to OUT/<task>/train_times.txt.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/experiment}
 tasks=${TASKS:-"add_salt three_scoop swap_hard guess_hard"}
 demos=${DEMOS:-50}
-steps=${STEPS:-2000}
+steps=${STEPS:-3000}
 trials=${TRIALS:-20}
+lr=${LR:-5e-4}
+shift_px=${SHIFT:-0}
+threads=${THREADS:-1}
+parallel=${PARALLEL:-2}
+policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
 histpol=build/bin/histpol
 [ -x "$histpol" ] || bash scripts/build.sh
 mkdir -p "$out"
@@ -28,32 +39,55 @@ for task in $tasks; do
     "$histpol" track "$d/store" --quiet
     "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 --quiet
   fi
-  train() {  # name, extra flags...
-    local name=$1; shift
+  if [ ! -f "$d/ds_oracle/dataset.json" ]; then
+    "$histpol" track-eval "$d/store" --write-oracle oracle
+    "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 --quiet
+  fi
+  "$histpol" track-eval "$d/store" --json > "$d/track_eval_3d.json"
+  printf '{"train": {"lr": %s, "image_shift_px": %s}}\n' "$lr" "$shift_px" > "$d/train_config.json"
+  train() {  # name, dataset, extra flags...
+    local name=$1 ds=$2; shift 2
     if [ ! -f "$d/bundle_$name/bundle.json" ]; then
       if [ -f "$d/run_$name/checkpoint.safetensors" ]; then resume=--resume; else resume=; fi
-      /usr/bin/time -f "$name train wall %e s" "$histpol" train "$d/ds" --out "$d/run_$name" --steps "$steps" $resume "$@" --quiet
+      /usr/bin/time -o "$d/time_$name.txt" -f "$name train wall %e s" "$histpol" train "$d/$ds" --out "$d/run_$name" \
+        --steps "$steps" --threads "$threads" --config "$d/train_config.json" $resume "$@" --quiet
       "$histpol" export "$d/run_$name" --out "$d/bundle_$name"
     fi
   }
-  train hist_act --policy hist-act
-  train act --policy act
-  train hist_act_nodrop --policy hist-act --no-drop
+  running=0
+  for name in $policies; do
+    case $name in
+      act) train act ds --policy act & ;;
+      hist_act) train hist_act ds --policy hist-act & ;;
+      hist_act_nodrop) train hist_act_nodrop ds --policy hist-act --no-drop & ;;
+      hist_act_oracle) train hist_act_oracle ds_oracle --policy hist-act & ;;
+      *) echo "unknown policy $name" >&2; exit 2 ;;
+    esac
+    running=$((running + 1))
+    if [ "$running" -ge "$parallel" ]; then wait -n; running=$((running - 1)); fi
+  done
+  wait
+  cat "$d"/time_*.txt > "$d/train_times.txt" 2>/dev/null || true
   deploy() {  # bundle, tracking, label
+    [ -f "$d/bundle_$1/bundle.json" ] || return 0
     [ -f "$d/reports/$3.json" ] || "$histpol" deploy "$d/bundle_$1" --robot "sim:$task" --trials "$trials" \
       --tracking "$2" --label "$3" --report "$d/reports/$3.json" --quiet
   }
   deploy act sync ACT
   deploy hist_act sync HistACT
+  deploy hist_act_oracle sync "HistACT-oracle"
   deploy hist_act_nodrop sync "HistACT-no-drop-sync"
   deploy hist_act_nodrop async "HistACT-no-drop-async"
   deploy hist_act async "HistACT-drop-async"
+  reports() { for r in "$@"; do [ -f "$d/reports/$r.json" ] && echo "$d/reports/$r.json"; done; }
   {
     echo "### $task: Result 1 (synchronous tracking)"
-    "$histpol" deploy --compare "$d/reports/ACT.json" "$d/reports/HistACT.json"
-    echo "### $task: Result 2 (tracking lag and random drop)"
-    "$histpol" deploy --compare "$d/reports/HistACT-no-drop-sync.json" "$d/reports/HistACT-no-drop-async.json" \
-      "$d/reports/HistACT-drop-async.json"
+    "$histpol" deploy --compare $(reports ACT HistACT HistACT-oracle)
+    if [ -f "$d/reports/HistACT-no-drop-sync.json" ]; then
+      echo "### $task: Result 2 (tracking lag and random drop)"
+      "$histpol" deploy --compare $(reports HistACT-no-drop-sync HistACT-no-drop-async HistACT-drop-async)
+    fi
+    cat "$d/train_times.txt"
   } | tee -a "$out/tables.txt"
 done
 echo "experiment done: $out/tables.txt"
