@@ -92,7 +92,10 @@ void save_safetensors(Module& module, const std::filesystem::path& path,
 }
 
 LoadSummary load_safetensors(Module& module, const std::filesystem::path& path, bool strict) {
-  const safetensors::File file = safetensors::File::read(path);
+  return load_safetensors(module, safetensors::File::read(path), path.string(), strict);
+}
+
+LoadSummary load_safetensors(Module& module, const safetensors::File& file, const std::string& source, bool strict) {
   LoadSummary summary;
   std::set<std::string> used;
   for (auto& [name, var] : module.named_parameters()) {
@@ -106,7 +109,7 @@ LoadSummary load_safetensors(Module& module, const std::filesystem::path& path, 
     if (file_shape != var->shape()) {
       throw Error("parameter " + name + " is " + ag::shape_str(var->shape()) + " but the file has " +
                       ag::shape_str(file_shape),
-                  ErrorContext{path.string(), {}, name, "was the model built with other sizes?"});
+                  ErrorContext{source, {}, name, "was the model built with other sizes?"});
     }
     var->data().copy_from(tensor_from_safetensors(*view, var->dtype()));
     summary.loaded++;
@@ -119,7 +122,7 @@ LoadSummary load_safetensors(Module& module, const std::filesystem::path& path, 
                                                         : "unexpected " + summary.unexpected[0];
     throw Error("state dict mismatch: " + std::to_string(summary.missing.size()) + " missing, " +
                     std::to_string(summary.unexpected.size()) + " unexpected (" + first + ")",
-                ErrorContext{path.string(), {}, {}, "pass strict=false to load a subset"});
+                ErrorContext{source, {}, {}, "pass strict=false to load a subset"});
   }
   return summary;
 }

@@ -27,6 +27,8 @@ struct LoadSummary {
 // parameter's dtype. A shape mismatch always throws; with strict, so does any missing or
 // unexpected name (as torch's load_state_dict(strict=True)).
 LoadSummary load_safetensors(Module& module, const std::filesystem::path& path, bool strict = true);
+// The same from a file already read and validated (`source` names it in errors).
+LoadSummary load_safetensors(Module& module, const safetensors::File& file, const std::string& source, bool strict = true);
 
 // A float tensor from a safetensors entry (F32, F64, F16 or BF16), converted to `dtype`.
 Tensor tensor_from_safetensors(const safetensors::TensorView& view, DType dtype = DType::kF32);

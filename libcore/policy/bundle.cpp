@@ -149,11 +149,13 @@ Bundle load_bundle(const fs::path& dir) {
     const fs::path weights = dir / "model.safetensors";
     const auto& file = m.at("files").at("model.safetensors");
     if (!fs::exists(weights)) throw Error("bundle lacks its weights", ErrorContext{weights.string(), {}, {}, hint});
-    const std::string bytes = read_file(weights);
+    // Read once: the CRC-32 check and the weights come from the same bytes.
+    const std::string text = read_file(weights);
+    std::vector<uint8_t> bytes(text.begin(), text.end());
     if (bytes.size() != file.at("bytes").get<uint64_t>())
       throw Error("weights are " + std::to_string(bytes.size()) + " bytes, the manifest says " + file.at("bytes").dump() + " (truncated?)",
                   ErrorContext{weights.string(), {}, "bytes", hint});
-    if (crc32_of(bytes) != file.at("crc32").get<uint32_t>())
+    if (crc32_of(text) != file.at("crc32").get<uint32_t>())
       throw Error("weights fail their CRC-32 check (corrupt)", ErrorContext{weights.string(), {}, "crc32", hint});
     b.config = PolicyConfig::from_json(m.at("policy"), where);
     b.normalization = dataset::Normalization::from_json(m.at("normalization"));
@@ -189,7 +191,7 @@ Bundle load_bundle(const fs::path& dir) {
                                    b.sampling.points_per_object != b.config.points_per_object))
       throw Error("the tracker settings disagree with the policy's track shape", ErrorContext{where, {}, "tracker", hint});
     b.model = make_policy(b.config);
-    nn::load_safetensors(*b.model, weights, true);
+    nn::load_safetensors(*b.model, safetensors::File::parse(std::move(bytes), {}, weights.string()), weights.string(), true);
     b.model->eval();
   } catch (const nlohmann::json::exception& e) {
     throw Error(std::string("malformed bundle manifest: ") + e.what(), ErrorContext{where, {}, {}, hint});
