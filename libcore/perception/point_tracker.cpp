@@ -45,6 +45,8 @@ struct ObjectState {
   OccluderSample occluder;
   bool hand_carried = false;  // moved with its occluder and not released since
   bool hand_step = false;     // this frame's prediction is the occluder's motion
+  bool hand_carried_before = false;  // hand_carried at the start of this frame
+  int since_release = 1000;          // frames since the hand let go of it (and it was lost)
   bool contact_step = false;  // moved with a touching object this frame
   // Support: an object that started on the table and is not carried rests on it (gravity along
   // the base frame's -z), which fixes what neither Lucas-Kanade nor the depth sees.
@@ -179,6 +181,8 @@ struct OnlineTracker::State {
   // explains the moved pose at least as well; it stays the prediction (carried) until the depth
   // explains the object's own prediction clearly better (released) or nothing covers it.
   void predict_with_occluder(ObjectState& o, const std::optional<Eigen::Vector3d>& hand, Eigen::Matrix4d& predicted) {
+    o.hand_carried_before = o.hand_carried;
+    o.since_release = std::min(o.since_release + 1, 1000);
     if (!opt.occluder_hypothesis || o.attached) return;
     if (!hand) {
       o.hand_carried = false;
@@ -194,7 +198,9 @@ struct OnlineTracker::State {
       return;
     }
     const int keep_through = score_pose(o.surface, predicted, *view, opt.departure_m).through;
-    if (o.hand_carried || (carried > keep && keep_through >= std::max(3, margin / 3))) {
+    // An object the hand just let go of is not picked up again at once: its old pose "departs"
+    // because it fell, and the hand's surface is still there to agree with a carried pose.
+    if (o.hand_carried || (o.since_release > 10 && carried > keep && keep_through >= std::max(3, margin / 3))) {
       predicted = with_hand;
       o.hand_carried = o.hand_step = true;
     }
@@ -234,8 +240,12 @@ struct OnlineTracker::State {
   void settle(ObjectState& o) {
     if (!opt.support_prior || !o.on_table || o.attached || o.hand_carried || o.contact_step || o.surface.points.empty())
       return;
+    // Let go of by the hand and lost at once: it fell, whatever the hand's surface at its last
+    // pose shows (the hand, not the gripper, had it).
+    const bool released = o.hand_carried_before && !o.hand_carried && o.lost_frames > 0;
+    if (released) o.since_release = 0;
     // Within the gripper's reach the object may be held before its motion shows it.
-    if (prev_tcp_valid && (geometry::transform_point(o.T, o.surface.centroid) - prev_tcp.topRightCorner<3, 1>()).norm() < opt.gripper_reach_m)
+    if (!released && prev_tcp_valid && (geometry::transform_point(o.T, o.surface.centroid) - prev_tcp.topRightCorner<3, 1>()).norm() < opt.gripper_reach_m)
       return;
     double z_min = 1e9;
     for (const Eigen::Vector3d& m : o.surface.points) z_min = std::min(z_min, geometry::transform_point(o.T, m).z());
@@ -243,7 +253,7 @@ struct OnlineTracker::State {
     if (dz < 0.003 || dz > opt.max_fall_m) return;
     Eigen::Matrix4d lowered = o.T;
     lowered(2, 3) -= dz;
-    if (depth_support(o, lowered) + 2 < depth_support(o, o.T)) return;
+    if (!released && depth_support(o, lowered) + 2 < depth_support(o, o.T)) return;
     o.T = lowered;
     o.velocity(2, 3) = 0;
   }

@@ -54,7 +54,7 @@ struct TrackerOptions {
   double depth_min_fraction = 0.25; // ... and this share of its front-facing surface in view (occluders included)
   bool occluder_hypothesis = true;  // predict an object the hand covers and carries with the hand's motion
   bool support_prior = true;        // objects that started on the table rest on it unless carried (base -z is down)
-  double max_fall_m = 0.12;         // ... when floating at most this far above their resting height
+  double max_fall_m = 0.2;          // ... when floating at most this far above their resting height
   double gripper_reach_m = 0.15;    // ... and farther than this from the TCP (it may hold them)
   bool contact_motion = true;       // an object may move with a touching object that moved (box and lid)
   double contact_m = 0.02;          // surfaces closer than this touch
