@@ -47,6 +47,8 @@ struct ObjectState {
   bool hand_step = false;     // this frame's prediction is the occluder's motion
   bool hand_carried_before = false;  // hand_carried at the start of this frame
   int since_release = 1000;          // frames since the hand let go of it (and it was lost)
+  int container = -1;                // the object it is hidden inside (follow_occluding_object)
+  int contained_frames = 0;
   bool contact_step = false;  // moved with a touching object this frame
   // Support: an object that started on the table and is not carried rests on it (gravity along
   // the base frame's -z), which fixes what neither Lucas-Kanade nor the depth sees.
@@ -229,7 +231,43 @@ struct OnlineTracker::State {
           best_score = d.support - d.through, best_T = T, best_motion = motion, found = true;
       }
       if (found) place(o, best_T, damped(best_motion, opt.velocity_damping), f), o.contact_step = true;
+      else if (o.lost_frames > 0) follow_occluding_object(o, T_before);
+      else o.container = -1, o.contained_frames = 0;
     }
+  }
+
+  // A lost object hidden inside another one (the toy in its closed box) moves with it. Its
+  // container is the object whose surface covered most of it while both stood still for a few
+  // frames (it is kept until the object is seen again); an object merely passing in front (a lid the hand carries over a box) is moving all
+  // the while and never becomes one. It stays lost (its points invisible) until it is seen again.
+  void follow_occluding_object(ObjectState& o, const std::vector<Eigen::Matrix4d>& T_before) {
+    const std::vector<Eigen::Vector3d>& covering = o.occluder.X_base;
+    int cover = -1;
+    const DepthScore d = score_pose(o.surface, o.T, *view, opt.inlier_m);
+    const int occluded = d.in_view - d.support - d.through;
+    // Covered where it is: not partly seen (still there), not seen through (already gone).
+    if (covering.size() >= 4 && d.in_view > 0 && d.support <= std::max(2, d.in_view / 10) && 5 * occluded >= 4 * d.in_view)
+      for (size_t b = 0; b < objects.size() && cover < 0; ++b) {
+        const ObjectState& p = objects[b];
+        if (&p == &o || p.lost_frames > 0) continue;
+        size_t on_p = 0;
+        for (const Eigen::Vector3d& X : covering) {
+          SurfaceModel one;
+          one.points = {X};
+          on_p += in_contact(one, Eigen::Matrix4d::Identity(), p.surface, T_before[b], opt.contact_m);
+        }
+        if (2 * on_p >= covering.size()) cover = static_cast<int>(b);
+      }
+    if (cover < 0) return;  // unclear this frame: the container stays what it was
+    const ObjectState& p = objects[static_cast<size_t>(cover)];
+    if (!moving_prediction(T_before[static_cast<size_t>(cover)], p.T)) {
+      o.contained_frames = o.container == cover ? o.contained_frames + 1 : 1;
+      o.container = cover;
+      return;
+    }
+    if (o.container != cover || o.contained_frames < 3) return;
+    o.T = p.T * rigid_inverse(T_before[static_cast<size_t>(cover)]) * o.T;
+    o.contact_step = true;
   }
 
   // An object that started on the table and is neither held nor carried settles back onto it
