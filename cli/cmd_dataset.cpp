@@ -47,6 +47,9 @@ void register_dataset(CLI::App& root, CommandList& commands) {
   app->add_option("--seed", o.seed, "Split seed")->capture_default_str();
   app->add_option("--tracks", o.tracks, "Track variant to use (tracks_<variant>.safetensors)")->capture_default_str();
   app->add_option("--camera", o.camera, "Camera (default: the tracked one)");
+  app->add_option("--fit-workspace", o.fit_workspace_margin_m,
+                  "Normalise xyz over the demonstrations' TCP range plus this margin (m) instead of the fixed box")
+      ->check(CLI::Range(0.0, 1.0));
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the summary as JSON");
   commands.push_back({app, [a] { return run_dataset(*a); }});

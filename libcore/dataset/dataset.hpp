@@ -47,6 +47,11 @@ struct DatasetOptions {
   std::string tracks = "3d";            // tracks_<variant>.safetensors to use
   std::string camera;                   // default: the track file's camera
   Normalization normalization;
+  // >= 0: replace the normalisation's workspace box by the demonstrations' TCP range plus this
+  // margin (m), per axis (image datasets). The fixed RISE box spans 0.9 x 1.2 x 0.7 m; a task
+  // whose TCP stays within ~0.3 m then gets ~3x finer action targets, and the L1 loss weighs
+  // position errors accordingly.
+  double fit_workspace_margin_m = -1;
   bool progress = true;
 };
 

@@ -43,6 +43,10 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
                            {"horizon", o.horizon}, {"drop_max", o.drop_max}, {"val_frac", o.val_frac}, {"seed", o.seed},
                            {"tracks", o.tracks}, {"normalization", o.normalization.to_json()},
                            {"action", "xyz (base) + rotation-6D (first two rows of R) + gripper width; a_t = frame t+1"}};
+  if (o.fit_workspace_margin_m >= 0 && o.obs != "image")
+    throw Error("--fit-workspace needs an image dataset (clouds are cropped to the fixed workspace box)",
+                ErrorContext{o.store.string(), {}, "fit_workspace", "drop --fit-workspace or use --obs image"});
+  Eigen::Vector3d tcp_min = Eigen::Vector3d::Constant(1e9), tcp_max = Eigen::Vector3d::Constant(-1e9);
   DatasetSummary summary;
   for (const auto& name : names) {
     const store::Episode ep = st.episode(name);
@@ -56,6 +60,8 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     for (int64_t t = 0; t < T; ++t) {
       const auto a = pose_to_action(pose7_to_matrix(ep.tcp_pose(t)), ep.gripper_width_m(t));
       for (int k = 0; k < kActionDim; ++k) actions.push_back(static_cast<float>(a[k]));
+      tcp_min = tcp_min.cwiseMin(Eigen::Vector3d(a[0], a[1], a[2]));
+      tcp_max = tcp_max.cwiseMax(Eigen::Vector3d(a[0], a[1], a[2]));
     }
     npy::write<float>(staged.path() / "actions.npy", {T, kActionDim}, actions);
     npy::write<float>(staged.path() / "tracks.npy", {tracks.num_objects(), tracks.points_per_object, T, 3}, tracks.points);
@@ -93,6 +99,14 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     summary.frames += T;
   }
   progress.finish();
+  if (o.fit_workspace_margin_m >= 0 && total > 0) {
+    // Actions are stored raw and normalised at sampling time, so the box can be set after the pass.
+    Normalization fitted = o.normalization;
+    fitted.trans_min = tcp_min.array() - o.fit_workspace_margin_m;
+    fitted.trans_max = tcp_max.array() + o.fit_workspace_margin_m;
+    config["normalization"] = fitted.to_json();
+    config["normalization"]["fitted_margin_m"] = o.fit_workspace_margin_m;
+  }
   write_file_atomic(o.out / "dataset.json", config.dump(2) + "\n");
   summary.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;

@@ -173,6 +173,39 @@ TEST(Dataset, TrainingSamplesDrawDropsValidationNever) {
   EXPECT_THROW(ds.sample(Split::kVal, 1000, rng), Error);
 }
 
+TEST(Dataset, FitWorkspaceNormalisesOverTheDemonstrationsRange) {
+  const Built& b = built();
+  DatasetOptions d;
+  d.store = b.dir / "store";
+  d.out = b.dir / "ds_fit";
+  d.tracks = "ee";
+  d.horizon = 8;
+  d.image_width = 32;
+  d.image_height = 24;
+  d.fit_workspace_margin_m = 0.02;
+  d.progress = false;
+  build_dataset(d);
+  const TrackDataset ds = TrackDataset::open(d.out);
+  const Normalization& n = ds.normalization();
+  // The box is the TCP range of every frame of both episodes (the same trajectory), plus 2 cm.
+  for (int c = 0; c < 3; ++c) {
+    double lo = 1e9, hi = -1e9;
+    for (int t = 0; t < b.fx.frames; ++t) lo = std::min(lo, b.fx.tcp(t)[c]), hi = std::max(hi, b.fx.tcp(t)[c]);
+    EXPECT_NEAR(n.trans_min[c], lo - 0.02, 1e-6) << c;
+    EXPECT_NEAR(n.trans_max[c], hi + 0.02, 1e-6) << c;
+  }
+  // Actions stay raw on disk: a sample de-normalises to the same TCP as with the fixed box.
+  const Sample s = ds.sample_at("ep_a", 10, 0);
+  double a[10];
+  for (int k = 0; k < 10; ++k) a[k] = s.actions[static_cast<size_t>(k)];
+  n.denormalize_action(a);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(a[c], b.fx.tcp(11)[c], 1e-5);
+  for (int c = 0; c < 3; ++c) EXPECT_LE(std::abs(s.actions[static_cast<size_t>(c)]), 1.0f);
+  d.obs = "cloud";
+  d.out = b.dir / "ds_fit_cloud";
+  EXPECT_THROW(build_dataset(d), Error);
+}
+
 TEST(Dataset, ImageShiftMovesContentAndReplicatesEdges) {
   cv::Mat img(6, 8, CV_8UC3);
   for (int y = 0; y < 6; ++y)
