@@ -1,6 +1,8 @@
 // Online tracker update latency on a real store episode, frames decoded beforehand, one thread:
-//   bench_tracker STORE EPISODE GROUND_TRUTH_DIR [OBJECTS=6] [K=5] [FRAMES=200] [depth=0]
-// `depth=0` turns off the depth side (ICP, depth checks, gripper prediction) to measure its cost.
+//   bench_tracker STORE EPISODE GROUND_TRUTH_DIR [OBJECTS=6] [K=5] [FRAMES=200] [depth=0] [occluder=0]
+//                 [contact=0] [support=0]
+// `depth=0` turns off the depth side (ICP, depth checks, gripper prediction), the others the hand
+// prediction, contact/containment and the support prior, to measure what each costs.
 // Objects come from the ground-truth masks, repeated cyclically to reach OBJECTS.
 #include <algorithm>
 #include <chrono>
@@ -40,7 +42,17 @@ int main(int argc, char** argv) {
     queries.push_back({m.name + "_" + std::to_string(n), m.mask, perception::sample_points(m.mask, depths[0], sampling, m.name)});
   }
   perception::TrackerOptions options;
-  if (argc > 7 && std::string(argv[7]) == "depth=0") options.depth_icp = false, options.gripper_hypothesis = false;
+  for (int a = 7; a < argc; ++a) {
+    const std::string kv = argv[a];
+    if (kv == "depth=0") options.depth_icp = false, options.gripper_hypothesis = false;
+    else if (kv == "occluder=0") options.occluder_hypothesis = false;
+    else if (kv == "contact=0") options.contact_motion = false;
+    else if (kv == "support=0") options.support_prior = false;
+    else {
+      std::fprintf(stderr, "unknown option %s (depth=0 occluder=0 contact=0 support=0)\n", kv.c_str());
+      return 2;
+    }
+  }
   perception::OnlineTracker tracker(options, geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height), cam.depth_scale);
   // Thread CPU time as well as wall time: on a loaded machine the wall clock includes waiting.
   auto cpu_ms = [] {
