@@ -57,7 +57,7 @@ struct TrackerOptions {
   double max_fall_m = 0.2;          // ... when floating at most this far above their resting height
   double gripper_reach_m = 0.15;    // ... and farther than this from the TCP (it may hold them)
   bool contact_motion = true;       // an object may move with a touching object that moved (box and lid)
-  double contact_m = 0.02;          // surfaces closer than this touch
+  double contact_m = 0.03;          // surfaces closer than this touch (samples stop short of mask borders)
   RigidFitOptions fit;
   std::vector<Eigen::Vector3d> ee_points_tcp = {{0, 0, 0}, {0, 0.03, 0}, {0, -0.03, 0}, {0, 0, -0.05}, {0, 0, -0.1}};
 };
