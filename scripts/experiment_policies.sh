@@ -8,6 +8,7 @@
 #   Result 2: asynchronous tracking with and without random-drop augmentation (paper Table III).
 # Usage: bash scripts/experiment_policies.sh [OUT]
 #   env: TASKS, DEMOS (50), STEPS (3000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 0),
+#        FIT (histpol dataset --fit-workspace margin in m; empty: the fixed RISE box),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
 #        (default "act hist_act hist_act_nodrop hist_act_oracle")
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
@@ -24,6 +25,7 @@ shift_px=${SHIFT:-0}
 threads=${THREADS:-1}
 parallel=${PARALLEL:-2}
 policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
+fit=${FIT:+--fit-workspace $FIT}
 histpol=build/bin/histpol
 [ -x "$histpol" ] || bash scripts/build.sh
 mkdir -p "$out"
@@ -37,11 +39,11 @@ for task in $tasks; do
     "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --out "$d/rec" --quiet
     "$histpol" ingest "$d/rec" --out "$d/store" --quiet
     "$histpol" track "$d/store" --quiet
-    "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 $fit --quiet
   fi
   if [ ! -f "$d/ds_oracle/dataset.json" ]; then
     "$histpol" track-eval "$d/store" --write-oracle oracle
-    "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 $fit --quiet
   fi
   "$histpol" track-eval "$d/store" --json > "$d/track_eval_3d.json"
   printf '{"train": {"lr": %s, "image_shift_px": %s}}\n' "$lr" "$shift_px" > "$d/train_config.json"
