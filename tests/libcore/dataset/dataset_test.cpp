@@ -20,6 +20,21 @@ namespace fs = std::filesystem;
 namespace {
 
 // A 30-frame episode (the first 6 pre-loaded) tracked with end-effector points, as a dataset.
+// The fixture's dataset settings: end-effector tracks, 8-step chunks, 32x24 images.
+DatasetOptions fixture_dataset_options(const fs::path& root, const std::string& out_name) {
+  DatasetOptions d;
+  d.store = root / "store";
+  d.out = root / out_name;
+  d.tracks = "ee";
+  d.horizon = 8;
+  d.drop_max = 5;
+  d.val_frac = 0.5;
+  d.image_width = 32;
+  d.image_height = 24;
+  d.progress = false;
+  return d;
+}
+
 struct Built {
   fs::path dir;
   test::RiseFixture fx;
@@ -45,17 +60,7 @@ const Built& built() {
     to.variant = "ee";
     to.progress = false;
     perception::run_track_stage(to);
-    DatasetOptions d;
-    d.store = out.dir / "store";
-    d.out = out.dir / "ds";
-    d.tracks = "ee";
-    d.horizon = 8;
-    d.drop_max = 5;
-    d.val_frac = 0.5;
-    d.image_width = 32;
-    d.image_height = 24;
-    d.progress = false;
-    build_dataset(d);
+    build_dataset(fixture_dataset_options(out.dir, "ds"));
     return out;
   }();
   return b;
@@ -175,15 +180,8 @@ TEST(Dataset, TrainingSamplesDrawDropsValidationNever) {
 
 TEST(Dataset, FitWorkspaceNormalisesOverTheDemonstrationsRange) {
   const Built& b = built();
-  DatasetOptions d;
-  d.store = b.dir / "store";
-  d.out = b.dir / "ds_fit";
-  d.tracks = "ee";
-  d.horizon = 8;
-  d.image_width = 32;
-  d.image_height = 24;
+  DatasetOptions d = fixture_dataset_options(b.dir, "ds_fit");
   d.fit_workspace_margin_m = 0.02;
-  d.progress = false;
   build_dataset(d);
   const TrackDataset ds = TrackDataset::open(d.out);
   const Normalization& n = ds.normalization();
