@@ -11,6 +11,11 @@ add_library(histpol_perception
   auto_objects.cpp
   pcl_bridge.cpp
   point_tracker.cpp
+  hand_carry.cpp
+  object_contacts.cpp
+  containment.cpp
+  support_prior.cpp
+  lost_objects.cpp
   redetection.cpp
   occluder_motion.cpp
   track_file.cpp

@@ -1,4 +1,6 @@
-// Lucas-Kanade + depth + per-object robust rigid motion.
+// The 3D tracker's per-frame loop: prediction, Lucas-Kanade, lifting, the per-object motion fit
+// with depth ICP, keyframe anchoring; the steps between objects live in their own files
+// (tracker_state.hpp lists them).
 #include "libcore/perception/point_tracker.hpp"
 
 #include <Eigen/Geometry>
@@ -11,55 +13,10 @@
 
 #include "libcore/base/error.hpp"
 #include "libcore/base/pose.hpp"
-#include "libcore/perception/depth_fit.hpp"
-#include "libcore/perception/occluder_motion.hpp"
-#include "libcore/perception/redetection.hpp"
+#include "libcore/perception/tracker_state.hpp"
 
-namespace histpol::perception {
-namespace {
+namespace histpol::perception::detail {
 
-struct ObjectState {
-  std::string name;
-  std::vector<Eigen::Vector3d> model;  // base-frame positions at frame 0; [0, K) are the queries
-  std::vector<cv::Point2f> px;         // current image positions
-  std::vector<uint8_t> locked;         // LK currently follows the point
-  int num_queries = 0;
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();       // frame-0 base -> current base
-  Eigen::Matrix4d velocity = Eigen::Matrix4d::Identity();  // last frame-to-frame motion
-  std::vector<Eigen::Vector3d> last_2d_points;           // 2D variant: last lifted positions
-  int lost_frames = 0;                                   // frames since the motion was last fitted
-  // Keyframe anchoring: points are also matched against the object's last keyframe, which
-  // removes the drift of chaining frame-to-frame matches.
-  std::shared_ptr<const std::vector<cv::Mat>> key_pyramid;
-  std::vector<cv::Point2f> key_px;
-  std::vector<uint8_t> key_valid;
-  ObjectAppearance appearance;  // for re-detection
-  bool has_twin = false;        // another object looks the same (identical boxes)
-  SurfaceModel surface;  // dense first-frame surface for depth scoring and ICP
-  // Held by the gripper: it moved with the end effector in the last frames, so it keeps moving
-  // with it while the gripper hides it.
-  int attach_votes = 0;
-  bool attached = false;
-  // Covered by something (the human hand) in the last frame: where, to follow it if it carries
-  // the object away.
-  OccluderSample occluder;
-  bool hand_carried = false;  // moved with its occluder and not released since
-  bool hand_step = false;     // this frame's prediction is the occluder's motion
-  bool hand_carried_before = false;  // hand_carried at the start of this frame
-  int since_release = 1000;          // frames since the hand let go of it (and it was lost)
-  int container = -1;                // the object it is hidden inside (follow_occluding_object)
-  int contained_frames = 0;
-  bool contact_step = false;  // moved with a touching object this frame
-  // Support: an object that started on the table and is not carried rests on it (gravity along
-  // the base frame's -z), which fixes what neither Lucas-Kanade nor the depth sees.
-  // (`prev_tcp` is this frame's TCP once update() has read it.)
-  double rest_z = 0;          // lowest first-frame surface point (base z)
-  bool on_table = false;
-};
-
-double depth_at(const cv::Mat& depth, double u, double v, double scale) { return median_depth_m(depth, u, v, scale); }
-
-// Scales a rigid motion towards the identity (translation and rotation angle by `factor`).
 Eigen::Matrix4d damped(const Eigen::Matrix4d& T, double factor) {
   const Eigen::AngleAxisd aa(Eigen::Matrix3d(T.topLeftCorner<3, 3>()));
   Eigen::Matrix4d out = Eigen::Matrix4d::Identity();
@@ -68,7 +25,20 @@ Eigen::Matrix4d damped(const Eigen::Matrix4d& T, double factor) {
   return out;
 }
 
-}  // namespace
+}  // namespace histpol::perception::detail
+
+namespace histpol::perception {
+using detail::damped;
+using detail::depth_at;
+using detail::ObjectState;
+
+std::vector<cv::Mat> OnlineTracker::State::pyramid(const cv::Mat& color) const {
+  cv::Mat gray;
+  cv::cvtColor(color, gray, cv::COLOR_BGR2GRAY);
+  std::vector<cv::Mat> pyr;
+  cv::buildOpticalFlowPyramid(gray, pyr, cv::Size(opt.lk_window_px, opt.lk_window_px), opt.lk_levels);
+  return pyr;
+}
 
 const char* tracker_name(TrackerKind kind) {
   switch (kind) {
@@ -86,419 +56,205 @@ TrackerKind parse_tracker(const std::string& name) {
   throw Error("unknown tracker '" + name + "'", ErrorContext{"", {}, "tracker", "use 3d, 2d or ee"});
 }
 
-struct OnlineTracker::State {
-  TrackerOptions opt;
-  geometry::PinholeCamera cam;
-  double depth_scale;
-  std::vector<ObjectState> objects;
-  std::vector<cv::Mat> prev_pyramid;
-  int frames = 0;
-  Eigen::Matrix4d prev_tcp = Eigen::Matrix4d::Identity();
-  bool prev_tcp_valid = false;
-  Eigen::Matrix4d tcp_motion = Eigen::Matrix4d::Identity();  // this frame's end-effector motion
-  bool tcp_moved = false;
+// Votes for "held by the gripper": the object's fitted motion matches the end effector's.
+void OnlineTracker::State::update_attachment(ObjectState& o, const Eigen::Matrix4d& T_new, bool fitted) const {
+  if (!opt.gripper_hypothesis) return;
+  const Eigen::Vector3d c = geometry::transform_point(o.T, o.surface.centroid);
+  const Eigen::Vector3d moved = geometry::transform_point(T_new, o.surface.centroid) - c;
+  const Eigen::Vector3d with_gripper = geometry::transform_point(tcp_motion, c) - c;
+  if (!tcp_moved || with_gripper.norm() < 0.004) return;  // no evidence either way
+  if (fitted && (moved - with_gripper).norm() < 0.3 * with_gripper.norm() + 0.003) {
+    o.attach_votes = std::min(o.attach_votes + 1, 3);
+  } else if (fitted) {
+    o.attach_votes = 0;
+  }
+  o.attached = o.attach_votes >= 2;
+}
 
-  const DepthView* view = nullptr;  // the current frame's depth, during update()
-
-  // How well a pose explains the depth image: surface points that agree with the measured depth
-  // minus those where the camera sees through the predicted surface.
-  int depth_support(const ObjectState& o, const Eigen::Matrix4d& T) const {
-    const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);
-    return d.support - d.through;
-  }
-
-  Eigen::Vector3d lift(const cv::Point2f& p, double z, const Eigen::Matrix4d& T_base_cam) const {
-    return geometry::transform_point(T_base_cam, cam.backproject(p.x, p.y, z));
-  }
-
-  std::vector<cv::Mat> pyramid(const cv::Mat& color) const {
-    cv::Mat gray;
-    cv::cvtColor(color, gray, cv::COLOR_BGR2GRAY);
-    std::vector<cv::Mat> pyr;
-    cv::buildOpticalFlowPyramid(gray, pyr, cv::Size(opt.lk_window_px, opt.lk_window_px), opt.lk_levels);
-    return pyr;
-  }
-
-  // Votes for "held by the gripper": the object's fitted motion matches the end effector's.
-  void update_attachment(ObjectState& o, const Eigen::Matrix4d& T_new, bool fitted) const {
-    if (!opt.gripper_hypothesis) return;
-    const Eigen::Vector3d c = geometry::transform_point(o.T, o.surface.centroid);
-    const Eigen::Vector3d moved = geometry::transform_point(T_new, o.surface.centroid) - c;
-    const Eigen::Vector3d with_gripper = geometry::transform_point(tcp_motion, c) - c;
-    if (!tcp_moved || with_gripper.norm() < 0.004) return;  // no evidence either way
-    if (fitted && (moved - with_gripper).norm() < 0.3 * with_gripper.norm() + 0.003) {
-      o.attach_votes = std::min(o.attach_votes + 1, 3);
-    } else if (fitted) {
-      o.attach_votes = 0;
-    }
-    o.attached = o.attach_votes >= 2;
-  }
-
-  DepthAlignOptions icp_options() const {
-    DepthAlignOptions a;
-    a.iterations = opt.icp_iterations;
-    return a;
-  }
-  // The depth shows the object gone from its last pose (the camera sees through it there), so a
-  // depth-only fit elsewhere is not a slide along an ambiguous surface.
-  bool departed(const ObjectState& o) const {
-    const DepthScore d = score_pose(o.surface, o.T, *view, opt.departure_m);
-    return d.through >= std::max(3, d.in_view / 10);
-  }
-  // The prediction moves the object noticeably (more than the noise of holding still).
-  static bool moving_prediction(const Eigen::Matrix4d& T_hold, const Eigen::Matrix4d& T_pred) {
-    const Eigen::Matrix4d D = T_pred * rigid_inverse(T_hold);
-    return D.topRightCorner<3, 1>().norm() > 0.003 || Eigen::AngleAxisd(Eigen::Matrix3d(D.topLeftCorner<3, 3>())).angle() > 0.03;
-  }
-
-  OccluderOptions occluder_options() const {
-    OccluderOptions o;
-    o.nearer_m = opt.visibility_depth_m;
-    return o;
-  }
-  // Each object's occluder translation since the last frame (one batched Lucas-Kanade call on
-  // the occluder pixels of all objects), where it could be estimated.
-  std::vector<std::optional<Eigen::Vector3d>> occluder_motions(const std::vector<cv::Mat>& cur) const {
-    std::vector<std::optional<Eigen::Vector3d>> out(objects.size());
-    if (opt.kind != TrackerKind::k3d || !opt.occluder_hypothesis) return out;
-    std::vector<cv::Point2f> from, to;
-    for (const ObjectState& o : objects) from.insert(from.end(), o.occluder.px.begin(), o.occluder.px.end());
-    to = from;
-    std::vector<uint8_t> ok;
-    track_lk(cur, from, to, ok);
-    size_t offset = 0;
-    for (size_t k = 0; k < objects.size(); ++k) {
-      const size_t n = objects[k].occluder.px.size();
-      if (n > 0)
-        out[k] = occluder_translation(objects[k].occluder, {to.begin() + static_cast<long>(offset), to.begin() + static_cast<long>(offset + n)},
-                                      {ok.begin() + static_cast<long>(offset), ok.begin() + static_cast<long>(offset + n)}, *view,
-                                      occluder_options());
-      offset += n;
-    }
-    return out;
-  }
-  // The hand picks an object up: first it covers the object (its points are hidden, so
-  // Lucas-Kanade cannot follow), then the object leaves its place with the hand. The occluder's
-  // motion becomes the prediction when the depth sees through the object's last pose and
-  // explains the moved pose at least as well; it stays the prediction (carried) until the depth
-  // explains the object's own prediction clearly better (released) or nothing covers it.
-  void predict_with_occluder(ObjectState& o, const std::optional<Eigen::Vector3d>& hand, Eigen::Matrix4d& predicted) {
-    o.hand_carried_before = o.hand_carried;
-    o.since_release = std::min(o.since_release + 1, 1000);
-    if (!opt.occluder_hypothesis || o.attached) return;
-    if (!hand) {
-      o.hand_carried = false;
-      return;
-    }
-    if (hand->norm() < 0.003) return;  // the hand holds still: nothing to tell
-    Eigen::Matrix4d with_hand = o.T;
-    with_hand.topRightCorner<3, 1>() += *hand;
-    const int keep = depth_support(o, predicted), carried = depth_support(o, with_hand);
-    const int margin = std::max<int>(3, static_cast<int>(o.surface.points.size()) / 10);
-    if (o.hand_carried && keep > carried + margin) {
-      o.hand_carried = false;
-      return;
-    }
-    const int keep_through = score_pose(o.surface, predicted, *view, opt.departure_m).through;
-    // An object the hand just let go of is not picked up again at once: its old pose "departs"
-    // because it fell, and the hand's surface is still there to agree with a carried pose.
-    if (o.hand_carried || (o.since_release > 10 && carried > keep && keep_through >= std::max(3, margin / 3))) {
-      predicted = with_hand;
-      o.hand_carried = o.hand_step = true;
-    }
-  }
-
-  // Objects in contact move together: a box lifted by its lid, whose own texture Lucas-Kanade
-  // cannot follow (stripes along the motion) while the hand covers its top. Each object is tried
-  // with the motion of each touching object that moved this frame; the motion is taken when,
-  // refined by ICP, it explains the depth clearly better than the object's own fit.
-  void follow_contacts(const std::vector<Eigen::Matrix4d>& T_before, const TrackerFrame& f) {
-    for (size_t a = 0; a < objects.size(); ++a) {
-      ObjectState& o = objects[a];
-      if (o.surface.points.empty()) continue;
-      const int own = depth_support(o, o.T);
-      int best_score = own + std::max<int>(opt.depth_min_support, static_cast<int>(o.surface.points.size()) / 5);
-      Eigen::Matrix4d best_T, best_motion;
-      bool found = false;
-      for (size_t b = 0; b < objects.size(); ++b) {
-        const ObjectState& p = objects[b];
-        if (b == a || p.lost_frames > 0 || !moving_prediction(T_before[b], p.T)) continue;
-        if (!in_contact(o.surface, T_before[a], p.surface, T_before[b], opt.contact_m)) continue;
-        const Eigen::Matrix4d motion = p.T * rigid_inverse(T_before[b]);
-        const Eigen::Matrix4d T = align_to_depth(o.surface, motion * T_before[a], *view, {}, {}, icp_options()).T;
-        const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);
-        if (d.support - d.through > best_score && d.support >= opt.depth_min_support && 4 * d.through <= d.support)
-          best_score = d.support - d.through, best_T = T, best_motion = motion, found = true;
-      }
-      if (found) place(o, best_T, damped(best_motion, opt.velocity_damping), f), o.contact_step = true;
-      else if (o.lost_frames > 0) follow_occluding_object(o, T_before);
-      else o.container = -1, o.contained_frames = 0;
-    }
-  }
-
-  // A lost object hidden inside another one (the toy in its closed box) moves with it. Its
-  // container is the object whose surface covered most of it while both stood still for a few
-  // frames (it is kept until the object is seen again); an object merely passing in front (a lid the hand carries over a box) is moving all
-  // the while and never becomes one. It stays lost (its points invisible) until it is seen again.
-  void follow_occluding_object(ObjectState& o, const std::vector<Eigen::Matrix4d>& T_before) {
-    const std::vector<Eigen::Vector3d>& covering = o.occluder.X_base;
-    int cover = -1;
-    const DepthScore d = score_pose(o.surface, o.T, *view, opt.inlier_m);
-    const int occluded = d.in_view - d.support - d.through;
-    // Covered where it is: not partly seen (still there), not seen through (already gone).
-    if (covering.size() >= 4 && d.in_view > 0 && d.support <= std::max(2, d.in_view / 10) && 5 * occluded >= 4 * d.in_view)
-      for (size_t b = 0; b < objects.size() && cover < 0; ++b) {
-        const ObjectState& p = objects[b];
-        if (&p == &o || p.lost_frames > 0) continue;
-        size_t on_p = 0;
-        for (const Eigen::Vector3d& X : covering) {
-          SurfaceModel one;
-          one.points = {X};
-          on_p += in_contact(one, Eigen::Matrix4d::Identity(), p.surface, T_before[b], opt.contact_m);
-        }
-        if (2 * on_p >= covering.size()) cover = static_cast<int>(b);
-      }
-    if (cover < 0) return;  // unclear this frame: the container stays what it was
-    const ObjectState& p = objects[static_cast<size_t>(cover)];
-    if (!moving_prediction(T_before[static_cast<size_t>(cover)], p.T)) {
-      o.contained_frames = o.container == cover ? o.contained_frames + 1 : 1;
-      o.container = cover;
-      return;
-    }
-    if (o.container != cover || o.contained_frames < 3) return;
-    o.T = p.T * rigid_inverse(T_before[static_cast<size_t>(cover)]) * o.T;
-    o.contact_step = true;
-  }
-
-  // An object that started on the table and is neither held nor carried settles back onto it
-  // when it floats above its resting height: a box set down by the hand slides vertically along
-  // its own front face unseen (vertical stripes for Lucas-Kanade, a plane for the depth), and an
-  // object dropped into a box falls out of view. The lowered pose must explain the depth as
-  // well as the current one, so a visibly lifted object stays where it is seen.
-  void settle(ObjectState& o) {
-    if (!opt.support_prior || !o.on_table || o.attached || o.hand_carried || o.contact_step || o.surface.points.empty())
-      return;
-    // Let go of by the hand and lost at once: it fell, whatever the hand's surface at its last
-    // pose shows (the hand, not the gripper, had it).
-    const bool released = o.hand_carried_before && !o.hand_carried && o.lost_frames > 0;
-    if (released) o.since_release = 0;
-    // Within the gripper's reach the object may be held before its motion shows it.
-    if (!released && prev_tcp_valid && (geometry::transform_point(o.T, o.surface.centroid) - prev_tcp.topRightCorner<3, 1>()).norm() < opt.gripper_reach_m)
-      return;
-    double z_min = 1e9;
-    for (const Eigen::Vector3d& m : o.surface.points) z_min = std::min(z_min, geometry::transform_point(o.T, m).z());
-    const double dz = z_min - o.rest_z;
-    if (dz < 0.003 || dz > opt.max_fall_m) return;
-    Eigen::Matrix4d lowered = o.T;
-    lowered(2, 3) -= dz;
-    if (!released && depth_support(o, lowered) + 2 < depth_support(o, o.T)) return;
-    o.T = lowered;
-    o.velocity(2, 3) = 0;
-  }
-
-  void anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f);
-  // A lost object is searched for in the whole frame (redetection.hpp) and re-placed there.
-  // Pixels the other tracked objects explain are not candidates: identical objects (the Guess
-  // boxes and lids) would otherwise re-detect this one on its twin.
-  void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed) {
-    if (o.appearance.descriptors.rows < opt.redetect_min_inliers) return;
-    const auto T = redetector.find(o.appearance, gray, frames, explained_pixels(o, f), *view, seed);
-    if (!T) return;
-    // An object with a look-alike is only re-detected near where it was lost: far away the match
-    // is as likely its twin (the Guess boxes after a shuffle), and a wrong identity is worse
-    // than a lost track.
-    const double jump = (geometry::transform_point(*T, o.surface.centroid) - geometry::transform_point(o.T, o.surface.centroid)).norm();
-    if (o.has_twin && jump > opt.twin_redetect_radius_m) return;
-    place(o, *T, Eigen::Matrix4d::Identity(), f);
-  }
-  cv::Mat explained_pixels(const ObjectState& self, const TrackerFrame& f) const;
-  void place(ObjectState& o, const Eigen::Matrix4d& T, const Eigen::Matrix4d& velocity, const TrackerFrame& f);
-  Redetector redetector;
-
-  FrameTracks output(const TrackerFrame& f) {
-    FrameTracks out;
-    const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
-    for (ObjectState& o : objects) {
-      std::vector<Eigen::Vector3d> base, camera;
-      std::vector<uint8_t> vis;
-      for (int i = 0; i < o.num_queries; ++i) {
-        Eigen::Vector3d X;
-        uint8_t visible = 0;
-        if (opt.kind == TrackerKind::kEndEffector) {
-          X = geometry::transform_point(pose7_to_matrix(f.tcp), opt.ee_points_tcp[static_cast<size_t>(i)]);
-          visible = 1;
-        } else if (opt.kind == TrackerKind::k2d) {
-          X = o.last_2d_points[static_cast<size_t>(i)];
-          visible = o.locked[static_cast<size_t>(i)];
-        } else {
-          X = geometry::transform_point(o.T, o.model[static_cast<size_t>(i)]);
-          const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, X);
-          if (Xc.z() > 0 && o.lost_frames == 0) {
-            const Eigen::Vector2d uv = cam.project(Xc);
-            if (cam.in_image(uv)) {
-              const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
-              visible = d > 0 && std::abs(d - Xc.z()) < opt.visibility_depth_m;
-            }
+FrameTracks OnlineTracker::State::output(const TrackerFrame& f) {
+  FrameTracks out;
+  const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+  for (ObjectState& o : objects) {
+    std::vector<Eigen::Vector3d> base, camera;
+    std::vector<uint8_t> vis;
+    for (int i = 0; i < o.num_queries; ++i) {
+      Eigen::Vector3d X;
+      uint8_t visible = 0;
+      if (opt.kind == TrackerKind::kEndEffector) {
+        X = geometry::transform_point(pose7_to_matrix(f.tcp), opt.ee_points_tcp[static_cast<size_t>(i)]);
+        visible = 1;
+      } else if (opt.kind == TrackerKind::k2d) {
+        X = o.last_2d_points[static_cast<size_t>(i)];
+        visible = o.locked[static_cast<size_t>(i)];
+      } else {
+        X = geometry::transform_point(o.T, o.model[static_cast<size_t>(i)]);
+        const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, X);
+        if (Xc.z() > 0 && o.lost_frames == 0) {
+          const Eigen::Vector2d uv = cam.project(Xc);
+          if (cam.in_image(uv)) {
+            const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
+            visible = d > 0 && std::abs(d - Xc.z()) < opt.visibility_depth_m;
           }
         }
-        base.push_back(X);
-        camera.push_back(geometry::transform_point(T_cam_base, X));
-        vis.push_back(visible);
       }
-      out.points_base.push_back(std::move(base));
-      out.points_cam.push_back(std::move(camera));
-      out.visible.push_back(std::move(vis));
+      base.push_back(X);
+      camera.push_back(geometry::transform_point(T_cam_base, X));
+      vis.push_back(visible);
     }
-    return out;
+    out.points_base.push_back(std::move(base));
+    out.points_cam.push_back(std::move(camera));
+    out.visible.push_back(std::move(vis));
   }
+  return out;
+}
 
-  void track_lk(const std::vector<cv::Mat>& cur, std::vector<cv::Point2f>& from, std::vector<cv::Point2f>& to,
-                std::vector<uint8_t>& ok) const {
-    if (from.empty()) return;
-    std::vector<uint8_t> status, back_status;
-    std::vector<float> err;
-    const cv::Size win(opt.lk_window_px, opt.lk_window_px);
-    const cv::TermCriteria term(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
-    cv::calcOpticalFlowPyrLK(prev_pyramid, cur, from, to, status, err, win, opt.lk_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
-    std::vector<cv::Point2f> back = from;
-    cv::calcOpticalFlowPyrLK(cur, prev_pyramid, to, back, back_status, err, win, opt.lk_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
-    ok.resize(from.size());
-    for (size_t i = 0; i < from.size(); ++i) {
-      const cv::Point2f d = back[i] - from[i];
-      ok[i] = status[i] && back_status[i] && d.dot(d) < opt.fb_max_px * opt.fb_max_px && to[i].x >= 0 && to[i].y >= 0 &&
-              to[i].x <= cam.width - 1 && to[i].y <= cam.height - 1;
-    }
+void OnlineTracker::State::track_lk(const std::vector<cv::Mat>& cur, std::vector<cv::Point2f>& from, std::vector<cv::Point2f>& to,
+              std::vector<uint8_t>& ok) const {
+  if (from.empty()) return;
+  std::vector<uint8_t> status, back_status;
+  std::vector<float> err;
+  const cv::Size win(opt.lk_window_px, opt.lk_window_px);
+  const cv::TermCriteria term(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
+  cv::calcOpticalFlowPyrLK(prev_pyramid, cur, from, to, status, err, win, opt.lk_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
+  std::vector<cv::Point2f> back = from;
+  cv::calcOpticalFlowPyrLK(cur, prev_pyramid, to, back, back_status, err, win, opt.lk_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
+  ok.resize(from.size());
+  for (size_t i = 0; i < from.size(); ++i) {
+    const cv::Point2f d = back[i] - from[i];
+    ok[i] = status[i] && back_status[i] && d.dot(d) < opt.fb_max_px * opt.fb_max_px && to[i].x >= 0 && to[i].y >= 0 &&
+            to[i].x <= cam.width - 1 && to[i].y <= cam.height - 1;
   }
+}
 
-  // Picks the object's motion among the prediction and RANSAC hypotheses from Lucas-Kanade
-  // correspondences (fast manipulations outrun any prediction), then refines it with Ceres.
-  // `followed[i]`: point i was tracked by Lucas-Kanade (strong evidence of motion); otherwise it
-  // was only looked up at its predicted position (evidence for the held pose alone).
-  void update_3d(ObjectState& o, const std::vector<cv::Point2f>& tracked, const std::vector<uint8_t>& ok,
-                 const std::vector<uint8_t>& followed, const TrackerFrame& f, const Eigen::Matrix4d& T_pred,
-                 uint64_t seed, double hidden_fraction) {
-    std::vector<Eigen::Vector3d> model, observed;
-    std::vector<size_t> index;
-    std::vector<uint8_t> strong;
-    for (size_t i = 0; i < o.model.size(); ++i) {
-      if (!ok[i]) continue;
-      const double z = depth_at(f.depth, tracked[i].x, tracked[i].y, depth_scale);
-      if (z <= 0) continue;
-      model.push_back(o.model[i]);
-      observed.push_back(lift(tracked[i], z, f.T_base_cam));
-      index.push_back(i);
-      strong.push_back(followed[i]);
+// Picks the object's motion among the prediction and RANSAC hypotheses from Lucas-Kanade
+
+// correspondences (fast manipulations outrun any prediction), then refines it with Ceres.
+// `followed[i]`: point i was tracked by Lucas-Kanade (strong evidence of motion); otherwise it
+// was only looked up at its predicted position (evidence for the held pose alone).
+void OnlineTracker::State::update_3d(ObjectState& o, const std::vector<cv::Point2f>& tracked, const std::vector<uint8_t>& ok,
+               const std::vector<uint8_t>& followed, const TrackerFrame& f, const Eigen::Matrix4d& T_pred,
+               uint64_t seed, double hidden_fraction) {
+  std::vector<Eigen::Vector3d> model, observed;
+  std::vector<size_t> index;
+  std::vector<uint8_t> strong;
+  for (size_t i = 0; i < o.model.size(); ++i) {
+    if (!ok[i]) continue;
+    const double z = depth_at(f.depth, tracked[i].x, tracked[i].y, depth_scale);
+    if (z <= 0) continue;
+    model.push_back(o.model[i]);
+    observed.push_back(lift(tracked[i], z, f.T_base_cam));
+    index.push_back(i);
+    strong.push_back(followed[i]);
+  }
+  auto count_inliers = [&](const Eigen::Matrix4d& T, bool strong_only = false) {
+    int n = 0;
+    for (size_t j = 0; j < model.size(); ++j)
+      n += (!strong_only || strong[j]) && (geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m;
+    return n;
+  };
+  // The prediction (or holding still) wins whenever a good share of the points agrees with it:
+  // an occluding hand drags a few points along, never the consensus. Only when the prediction
+  // has lost the consensus do RANSAC motion hypotheses compete, and one must carry a clear
+  // majority (a fast manipulation moves all visible points together).
+  const int n = static_cast<int>(model.size());
+  const int n_strong = static_cast<int>(std::count(strong.begin(), strong.end(), uint8_t{1}));
+  // Holding still is judged on all observations; continuing to move needs tracked points.
+  Eigen::Matrix4d best = o.T;
+  int best_count = count_inliers(o.T);
+  bool moving = false;
+  if (const int cont = count_inliers(T_pred, true); cont > best_count && cont >= opt.min_inliers)
+    best = T_pred, best_count = cont, moving = true;
+  const bool prediction_holds = best_count >= opt.min_inliers && 2 * best_count >= n;
+  // A mostly covered object is held still: what moves over it is the occluder.
+  if (!prediction_holds && n >= opt.min_inliers && hidden_fraction < 0.5) {
+    std::mt19937_64 rng(seed);
+    std::uniform_int_distribution<size_t> pick(0, model.size() - 1);
+    Eigen::Matrix4d moved = best;
+    int moved_count = 0;
+    for (int it = 0; it < opt.ransac_iterations; ++it) {
+      const size_t a = pick(rng), b = pick(rng), c = pick(rng);
+      if (a == b || b == c || a == c || !strong[a] || !strong[b] || !strong[c]) continue;
+      if ((model[a] - model[b]).norm() < 0.01 || (model[a] - model[c]).norm() < 0.01) continue;
+      const Eigen::Matrix4d T = kabsch({model[a], model[b], model[c]}, {observed[a], observed[b], observed[c]});
+      const int count = count_inliers(T, true);
+      if (count > moved_count) moved = T, moved_count = count;
     }
-    auto count_inliers = [&](const Eigen::Matrix4d& T, bool strong_only = false) {
-      int n = 0;
-      for (size_t j = 0; j < model.size(); ++j)
-        n += (!strong_only || strong[j]) && (geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m;
-      return n;
-    };
-    // The prediction (or holding still) wins whenever a good share of the points agrees with it:
-    // an occluding hand drags a few points along, never the consensus. Only when the prediction
-    // has lost the consensus do RANSAC motion hypotheses compete, and one must carry a clear
-    // majority (a fast manipulation moves all visible points together).
-    const int n = static_cast<int>(model.size());
-    const int n_strong = static_cast<int>(std::count(strong.begin(), strong.end(), uint8_t{1}));
-    // Holding still is judged on all observations; continuing to move needs tracked points.
-    Eigen::Matrix4d best = o.T;
-    int best_count = count_inliers(o.T);
-    bool moving = false;
-    if (const int cont = count_inliers(T_pred, true); cont > best_count && cont >= opt.min_inliers)
-      best = T_pred, best_count = cont, moving = true;
-    const bool prediction_holds = best_count >= opt.min_inliers && 2 * best_count >= n;
-    // A mostly covered object is held still: what moves over it is the occluder.
-    if (!prediction_holds && n >= opt.min_inliers && hidden_fraction < 0.5) {
-      std::mt19937_64 rng(seed);
-      std::uniform_int_distribution<size_t> pick(0, model.size() - 1);
-      Eigen::Matrix4d moved = best;
-      int moved_count = 0;
-      for (int it = 0; it < opt.ransac_iterations; ++it) {
-        const size_t a = pick(rng), b = pick(rng), c = pick(rng);
-        if (a == b || b == c || a == c || !strong[a] || !strong[b] || !strong[c]) continue;
-        if ((model[a] - model[b]).norm() < 0.01 || (model[a] - model[c]).norm() < 0.01) continue;
-        const Eigen::Matrix4d T = kabsch({model[a], model[b], model[c]}, {observed[a], observed[b], observed[c]});
-        const int count = count_inliers(T, true);
-        if (count > moved_count) moved = T, moved_count = count;
-      }
-      if (moved_count >= std::max(2 * opt.min_inliers, (3 * n_strong + 4) / 5) && moved_count > 2 * best_count)
-        best = moved, best_count = moved_count, moving = true;
-    }
-    Eigen::Matrix4d T_new = o.T;
-    std::vector<uint8_t> inlier(model.size(), 0);
-    bool fitted = false;
-    auto correspondences = [&](const Eigen::Matrix4d& T, std::vector<Eigen::Vector3d>& m2, std::vector<Eigen::Vector3d>& o2) {
-      for (size_t j = 0; j < model.size(); ++j)
-        if ((geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
-    };
-    if (best_count >= opt.min_inliers && best_count * 10 >= n * 3) {
-      std::vector<Eigen::Vector3d> m2, o2;
-      correspondences(best, m2, o2);
-      T_new = fit_rigid(m2, o2, best, opt.fit).T;
-      fitted = true;
-      if (opt.depth_icp) {
-        T_new = align_to_depth(o.surface, T_new, *view, m2, o2, icp_options()).T;
-        // The depth vetoes a fit that puts the object where the camera sees through it (points
-        // looked up on whatever now lies behind a departed object agree by chance).
-        const DepthScore d = score_pose(o.surface, T_new, *view, opt.inlier_m);
-        if (d.through > d.support && d.through >= opt.depth_min_support) fitted = false, T_new = o.T;
-      }
-    }
-    if (!fitted && opt.depth_icp && moving_prediction(o.T, T_pred) && departed(o)) {
-      // Lucas-Kanade lost the consensus but the depth may still show the object where it was
-      // predicted to move (a fast in-gripper rotation): accept the prediction when the depth
-      // confirms it.
-      std::vector<Eigen::Vector3d> m2, o2;
-      correspondences(T_pred, m2, o2);
-      const Eigen::Matrix4d T = align_to_depth(o.surface, T_pred, *view, m2, o2, icp_options()).T;
-      const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);
-      if (d.support >= std::max(opt.depth_min_support, static_cast<int>(opt.depth_min_fraction * d.in_view)) &&
-          4 * d.through <= d.support)
-        T_new = T, fitted = true, moving = true;
-    }
-    if (fitted) {
-      for (size_t j = 0; j < model.size(); ++j)
-        inlier[j] = (geometry::transform_point(T_new, model[j]) - observed[j]).norm() < opt.inlier_m;
-      const double step = (geometry::transform_point(T_new, o.model[0]) - geometry::transform_point(o.T, o.model[0])).norm();
-      fitted = step < opt.max_step_m;
-    }
-    bool carried = false;
-    if (!fitted && ((o.attached && tcp_moved) || o.hand_step)) {
-      // Hidden in the gripper or the hand: it moves with it; seen when the depth agrees.
-      T_new = T_pred;
+    if (moved_count >= std::max(2 * opt.min_inliers, (3 * n_strong + 4) / 5) && moved_count > 2 * best_count)
+      best = moved, best_count = moved_count, moving = true;
+  }
+  Eigen::Matrix4d T_new = o.T;
+  std::vector<uint8_t> inlier(model.size(), 0);
+  bool fitted = false;
+  auto correspondences = [&](const Eigen::Matrix4d& T, std::vector<Eigen::Vector3d>& m2, std::vector<Eigen::Vector3d>& o2) {
+    for (size_t j = 0; j < model.size(); ++j)
+      if ((geometry::transform_point(T, model[j]) - observed[j]).norm() < opt.inlier_m) m2.push_back(model[j]), o2.push_back(observed[j]);
+  };
+  if (best_count >= opt.min_inliers && best_count * 10 >= n * 3) {
+    std::vector<Eigen::Vector3d> m2, o2;
+    correspondences(best, m2, o2);
+    T_new = fit_rigid(m2, o2, best, opt.fit).T;
+    fitted = true;
+    if (opt.depth_icp) {
+      T_new = align_to_depth(o.surface, T_new, *view, m2, o2, icp_options()).T;
+      // The depth vetoes a fit that puts the object where the camera sees through it (points
+      // looked up on whatever now lies behind a departed object agree by chance).
       const DepthScore d = score_pose(o.surface, T_new, *view, opt.inlier_m);
-      carried = true;
-      fitted = d.support >= opt.depth_min_support && 4 * d.through <= d.support;
-      moving = true;
-    }
-    if (!fitted && !carried) {
-      // Occluded or ambiguous: hold the last pose rather than extrapolate into the unknown.
-      T_new = o.T;
-      std::fill(inlier.begin(), inlier.end(), 0);
-    }
-    if (!fitted) std::fill(inlier.begin(), inlier.end(), 0);
-    update_attachment(o, T_new, fitted || carried);
-    o.lost_frames = fitted ? 0 : o.lost_frames + 1;
-    o.velocity = fitted && moving ? damped(Eigen::Matrix4d(T_new * rigid_inverse(o.T)), opt.velocity_damping)
-                                  : Eigen::Matrix4d::Identity();
-    o.T = T_new;
-    // Inliers follow Lucas-Kanade; everything else is re-seeded at its predicted position so it
-    // can be re-acquired when it comes back into view.
-    const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
-    std::fill(o.locked.begin(), o.locked.end(), 0);
-    for (size_t j = 0; j < index.size(); ++j)
-      if (inlier[j]) o.locked[index[j]] = 1, o.px[index[j]] = tracked[index[j]];
-    for (size_t i = 0; i < o.model.size(); ++i) {
-      if (o.locked[i]) continue;
-      const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, geometry::transform_point(o.T, o.model[i]));
-      if (Xc.z() <= 0) continue;
-      const Eigen::Vector2d uv = cam.project(Xc);
-      o.px[i] = cv::Point2f(static_cast<float>(std::clamp(uv.x(), 0.0, cam.width - 1.0)),
-                            static_cast<float>(std::clamp(uv.y(), 0.0, cam.height - 1.0)));
+      if (d.through > d.support && d.through >= opt.depth_min_support) fitted = false, T_new = o.T;
     }
   }
-};
+  if (!fitted && opt.depth_icp && moving_prediction(o.T, T_pred) && departed(o)) {
+    // Lucas-Kanade lost the consensus but the depth may still show the object where it was
+    // predicted to move (a fast in-gripper rotation): accept the prediction when the depth
+    // confirms it.
+    std::vector<Eigen::Vector3d> m2, o2;
+    correspondences(T_pred, m2, o2);
+    const Eigen::Matrix4d T = align_to_depth(o.surface, T_pred, *view, m2, o2, icp_options()).T;
+    const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);
+    if (d.support >= std::max(opt.depth_min_support, static_cast<int>(opt.depth_min_fraction * d.in_view)) &&
+        4 * d.through <= d.support)
+      T_new = T, fitted = true, moving = true;
+  }
+  if (fitted) {
+    for (size_t j = 0; j < model.size(); ++j)
+      inlier[j] = (geometry::transform_point(T_new, model[j]) - observed[j]).norm() < opt.inlier_m;
+    const double step = (geometry::transform_point(T_new, o.model[0]) - geometry::transform_point(o.T, o.model[0])).norm();
+    fitted = step < opt.max_step_m;
+  }
+  bool carried = false;
+  if (!fitted && ((o.attached && tcp_moved) || o.hand_step)) {
+    // Hidden in the gripper or the hand: it moves with it; seen when the depth agrees.
+    T_new = T_pred;
+    const DepthScore d = score_pose(o.surface, T_new, *view, opt.inlier_m);
+    carried = true;
+    fitted = d.support >= opt.depth_min_support && 4 * d.through <= d.support;
+    moving = true;
+  }
+  if (!fitted && !carried) {
+    // Occluded or ambiguous: hold the last pose rather than extrapolate into the unknown.
+    T_new = o.T;
+    std::fill(inlier.begin(), inlier.end(), 0);
+  }
+  if (!fitted) std::fill(inlier.begin(), inlier.end(), 0);
+  update_attachment(o, T_new, fitted || carried);
+  o.lost_frames = fitted ? 0 : o.lost_frames + 1;
+  o.velocity = fitted && moving ? damped(Eigen::Matrix4d(T_new * rigid_inverse(o.T)), opt.velocity_damping)
+                                : Eigen::Matrix4d::Identity();
+  o.T = T_new;
+  // Inliers follow Lucas-Kanade; everything else is re-seeded at its predicted position so it
+  // can be re-acquired when it comes back into view.
+  const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
+  std::fill(o.locked.begin(), o.locked.end(), 0);
+  for (size_t j = 0; j < index.size(); ++j)
+    if (inlier[j]) o.locked[index[j]] = 1, o.px[index[j]] = tracked[index[j]];
+  for (size_t i = 0; i < o.model.size(); ++i) {
+    if (o.locked[i]) continue;
+    const Eigen::Vector3d Xc = geometry::transform_point(T_cam_base, geometry::transform_point(o.T, o.model[i]));
+    if (Xc.z() <= 0) continue;
+    const Eigen::Vector2d uv = cam.project(Xc);
+    o.px[i] = cv::Point2f(static_cast<float>(std::clamp(uv.x(), 0.0, cam.width - 1.0)),
+                          static_cast<float>(std::clamp(uv.y(), 0.0, cam.height - 1.0)));
+  }
+}
 
 // Re-acquires a found object at pose T: its points are re-seeded at their projections and
 // followed where the depth agrees.
@@ -519,28 +275,6 @@ void OnlineTracker::State::place(ObjectState& o, const Eigen::Matrix4d& T, const
     const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
     o.locked[i] = d > 0 && std::abs(d - Xc.z()) < opt.inlier_m;
   }
-}
-
-// Pixels covered by the other objects that are currently tracked: their surface points that the
-// depth confirms, each widened to a disk the size of the model's sampling step.
-cv::Mat OnlineTracker::State::explained_pixels(const ObjectState& self, const TrackerFrame& f) const {
-  cv::Mat mask = cv::Mat::zeros(cam.height, cam.width, CV_8U);
-  const Eigen::Matrix4d T_cam_base = rigid_inverse(f.T_base_cam);
-  for (const ObjectState& other : objects) {
-    if (&other == &self || other.lost_frames > 0) continue;
-    const Eigen::Matrix4d M = T_cam_base * other.T;
-    const int radius = std::max(3, static_cast<int>(std::sqrt(1.5 * cam.width * cam.height / 1e4)));
-    for (const Eigen::Vector3d& m : other.surface.points) {
-      const Eigen::Vector3d Xc = geometry::transform_point(M, m);
-      if (Xc.z() <= 0) continue;
-      const Eigen::Vector2d uv = cam.project(Xc);
-      if (!cam.in_image(uv)) continue;
-      const double d = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
-      if (d <= 0 || std::abs(d - Xc.z()) > opt.inlier_m) continue;
-      cv::circle(mask, {static_cast<int>(uv.x() + 0.5), static_cast<int>(uv.y() + 0.5)}, radius, 255, cv::FILLED);
-    }
-  }
-  return mask;
 }
 
 void OnlineTracker::State::anchor_to_keyframe(ObjectState& o, const std::vector<cv::Mat>& cur, const TrackerFrame& f) {
