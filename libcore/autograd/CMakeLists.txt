@@ -6,6 +6,7 @@ add_library(histpol_autograd
   parallel.cpp
   gemm_kernel.cpp
   conv_kernel.cpp
+  conv_nhwc.cpp
   variable.cpp
   ops_elementwise.cpp
   ops_reduce.cpp

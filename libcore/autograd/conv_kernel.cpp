@@ -28,6 +28,7 @@ ConvPath g_conv_path = [] {
   const char* v = std::getenv("HISTPOL_CONV");
   if (v != nullptr && std::strcmp(v, "im2col") == 0) return ConvPath::kIm2col;
   if (v != nullptr && std::strcmp(v, "direct") == 0) return ConvPath::kDirect;
+  if (v != nullptr && std::strcmp(v, "nhwc") == 0) return ConvPath::kNhwc;
   return ConvPath::kAuto;
 }();
 
@@ -202,6 +203,10 @@ void set_conv_path(ConvPath path) { g_conv_path = path; }
 bool use_direct_conv(int64_t k) {
   if (!have_fast_sgemm()) return false;
   return g_conv_path == ConvPath::kDirect || (g_conv_path == ConvPath::kAuto && k < kAutoDirectMaxK);
+}
+bool use_nhwc_conv(int64_t k) {
+  if (!have_fast_sgemm()) return false;
+  return g_conv_path == ConvPath::kNhwc || (g_conv_path == ConvPath::kAuto && k >= kAutoDirectMaxK);
 }
 
 void conv2d_direct_forward(const ConvShape& s, const float* x, const float* w, const float* bias,

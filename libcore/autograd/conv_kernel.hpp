@@ -17,13 +17,16 @@ struct ConvShape {
 };
 
 // Which float32 path conv2d takes. kAuto: the direct kernels for layers with few (c, kh, kw)
-// columns (an RGB stem, where they are measured faster), im2col + GEMM for the rest.
-// HISTPOL_CONV=im2col|direct|auto sets the initial value; tests and benchmarks switch it.
-enum class ConvPath { kIm2col, kAuto, kDirect };
+// columns (an RGB stem, where they are measured faster), the NHWC implicit GEMM for the rest.
+// kIm2col is the reference (NHWC im2col matrix + GEMM, also the float64 path).
+// HISTPOL_CONV=im2col|direct|nhwc|auto sets the initial value; tests and benchmarks switch it.
+enum class ConvPath { kIm2col, kAuto, kDirect, kNhwc };
 void set_conv_path(ConvPath path);
 // True when conv2d should run the direct kernels for a weight with k = C * KH * KW columns
 // (always false without the AVX-512 GEMM kernel).
 bool use_direct_conv(int64_t k);
+// True when conv2d should run the NHWC implicit GEMM (conv2d_nhwc_* below) instead.
+bool use_nhwc_conv(int64_t k);
 
 // y = conv(x, w) + bias (bias may be null). Each output sums its (c, kh, kw) terms in a fixed
 // order, so results do not depend on the thread count.
@@ -34,5 +37,20 @@ void conv2d_direct_backward_input(const ConvShape& s, const float* gy, const flo
 // dw (+)= the weight gradient, in the weight's [O, C, KH, KW] layout.
 void conv2d_direct_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw,
                                    bool accumulate);
+
+// The NHWC implicit GEMM (conv_nhwc.cpp), for layers with many input channels: the same
+// products as im2col + GEMM, with the im2col rows gathered straight from the channels-last
+// image into the GEMM's packed panels (C-long contiguous runs per tap), so neither the im2col
+// matrix nor its col2im adjoint exists in memory. x and dx are [N, H, W, C]; w is the weight
+// permuted to [O, KH, KW, C] (k order (kh, kw, c)); y and gy are NCHW [N, O, OH, OW].
+// y = the convolution + bias (bias may be null). Bit-identical to the im2col path (same k order
+// and blocks, same bias add) wherever its GEMM splits C rather than k.
+void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, const float* bias,
+                         float* y);
+// dx = the input gradient (overwritten).
+void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx);
+// dw [O, K] = the weight gradient in w's permuted layout (overwritten). Samples are summed in
+// fixed chunks, added in chunk order, so the result does not depend on the thread count.
+void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw);
 
 }  // namespace histpol::ag::detail

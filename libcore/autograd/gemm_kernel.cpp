@@ -312,6 +312,32 @@ void sgemm_panels(int64_t m, int64_t n, int64_t k, const float* packed_a,
   }
 }
 
+void sgemm_prepacked_b(int64_t m, int64_t n, int64_t k, PanelPacker pack_a_fn,
+                       const float* packed_b, float* c, int64_t ldc, bool accumulate) {
+  if (zero_size(m, n, k, c, ldc, accumulate)) return;
+  Buffers& buf = thread_buffers();
+  const int64_t npad = (n + kNR - 1) / kNR * kNR;
+  for (int64_t pc = 0; pc < k; pc += kKC) {
+    const int64_t kc = std::min(kKC, k - pc);
+    const float* pb = packed_b + pc * npad;
+    for (int64_t ic = 0; ic < m; ic += kMC) {
+      const int64_t mc = std::min(kMC, m - ic);
+      pack_a_fn(ic, mc, pc, kc, buf.a);
+      for (int64_t jr = 0; jr < n; jr += kNR) {
+        const int64_t nr = std::min(kNR, n - jr);
+        const uint32_t cols = nr == kNR ? 0xFFFFFFFFu : (1u << nr) - 1;
+        const auto mask0 = static_cast<__mmask16>(cols);
+        const auto mask1 = static_cast<__mmask16>(cols >> 16);
+        for (int64_t ir = 0; ir < mc; ir += kMR) {
+          kKernels<true>[std::min(kMR, mc - ir)](kc, buf.a + ir * kc, 0, 0, pb + jr * kc,
+                                                 c + (ic + ir) * ldc + jr, ldc,
+                                                 accumulate || pc > 0, mask0, mask1);
+        }
+      }
+    }
+  }
+}
+
 void pack_transposed(const float* src, int64_t ld, int64_t rows, int64_t kc, float* dst,
                      int64_t width) {
   transpose_pack(src, ld, rows, kc, dst, width);
@@ -339,6 +365,10 @@ int64_t packed_a_floats(int64_t, int64_t) { std::abort(); }
 void pack_a_all(bool, const float*, int64_t, int64_t, int64_t, float*) { std::abort(); }
 void sgemm_panels(int64_t, int64_t, int64_t, const float*, const PanelPacker*, PanelPacker,
                   float*, int64_t, bool) {
+  std::abort();
+}
+void sgemm_prepacked_b(int64_t, int64_t, int64_t, PanelPacker, const float*, float*, int64_t,
+                       bool) {
   std::abort();
 }
 void pack_transposed(const float*, int64_t, int64_t, int64_t, float*, int64_t) { std::abort(); }

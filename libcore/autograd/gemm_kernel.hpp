@@ -53,6 +53,11 @@ void sgemm_panels(int64_t m, int64_t n, int64_t k, const float* packed_a,
                   const PanelPacker* pack_a, PanelPacker pack_b, float* c, int64_t ldc,
                   bool accumulate);
 
+// sgemm with op(B) from pack_b_all and op(A) from pack_a (an implicit operand: the NHWC
+// convolution's im2col rows). Same kernels, k blocks and per-element summation order as sgemm.
+void sgemm_prepacked_b(int64_t m, int64_t n, int64_t k, PanelPacker pack_a,
+                       const float* packed_b, float* c, int64_t ldc, bool accumulate);
+
 // dst[p * width + r] = src[r * ld + p] for r < rows, p < kc: the transposing copy that packs a
 // k-contiguous operand into panels (width MR or NR), through SIMD registers.
 void pack_transposed(const float* src, int64_t ld, int64_t rows, int64_t kc, float* dst,

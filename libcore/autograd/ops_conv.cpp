@@ -1,7 +1,8 @@
 // Convolution and pooling. conv2d lowers the whole batch to one NHWC im2col matrix with one row
 // per output pixel, so forward and both weight/input gradients are each a single large GEMM
-// rather than N small ones; float32 layers with few input channels (an RGB stem) run the direct,
-// implicit-GEMM kernels of conv_kernel.hpp on the NCHW tensors instead (detail::use_direct_conv).
+// rather than N small ones (the float64 and reference path). float32 runs implicit GEMMs instead
+// (conv_kernel.hpp): the direct NCHW kernels for layers with few input channels (an RGB stem,
+// detail::use_direct_conv), the NHWC ones, with no im2col matrix, for the rest.
 // conv1d and max_pool1d are the 2-d kernels with a height of 1.
 #include <algorithm>
 #include <limits>
@@ -186,6 +187,58 @@ void conv_bias_grad(GradNode& n, const T* gout, int64_t N, int64_t O, int64_t P)
   });
 }
 
+// float32 layers with many input channels: the NHWC implicit GEMM of conv_kernel.hpp. The
+// image is transposed to channels-last once (and kept for the weight gradient, 1/(KH*KW) of an
+// im2col matrix); the kernels write the NCHW output and read the NCHW output gradient
+// themselves, and only the input gradient crosses layouts in memory.
+Var conv2d_nhwc(const Var& x, const Var& weight, const Var& bias, const Geometry& g) {
+  const detail::ConvShape s{g.N,  g.C,  g.H,  g.W,  weight.size(0), g.KH, g.KW,
+                            g.SH, g.SW, g.PH, g.PW, g.OH,           g.OW};
+  const int64_t O = s.O, K = g.C * g.KH * g.KW, P = g.OH * g.OW, KK = g.KH * g.KW;
+  const bool has_bias = bias.defined();
+  Tensor x_nhwc = Tensor::empty({g.N, g.H, g.W, g.C});
+  to_channels_last(g, x.data().data<float>(), x_nhwc.data<float>(), false);
+  // [O, C, KH, KW] -> [O, KH, KW, C], the (kh, kw, c) column order.
+  Tensor w_perm = Tensor::empty({O, K});
+  const float* pw0 = weight.data().data<float>();
+  float* pwp = w_perm.data<float>();
+  for (int64_t o = 0; o < O; ++o)
+    for (int64_t c = 0; c < g.C; ++c)
+      for (int64_t t = 0; t < KK; ++t) pwp[(o * KK + t) * g.C + c] = pw0[(o * g.C + c) * KK + t];
+  Tensor out = Tensor::empty({g.N, O, g.OH, g.OW});
+  detail::conv2d_nhwc_forward(s, x_nhwc.data<float>(), pwp,
+                              has_bias ? bias.data().data<float>() : nullptr, out.data<float>());
+  Tensor keep_x = weight.requires_grad() ? x_nhwc : Tensor();
+  Tensor keep_w = x.requires_grad() ? w_perm : Tensor();
+  const Var& b_or_x = has_bias ? bias : x;
+  return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape(), sx = x.shape()](
+                                                    const Tensor& gout, GradNode& n) {
+    const float* pg = gout.data<float>();
+    if (has_bias) conv_bias_grad<float>(n, pg, s.N, O, P);
+    if (n.needs(1)) {
+      Tensor dw_perm = Tensor::empty({O, K});
+      detail::conv2d_nhwc_backward_weight(s, pg, keep_x.data<float>(), dw_perm.data<float>());
+      write_grad<float>(n, 1, sw, [&](float* dw, bool acc) {
+        const float* src = dw_perm.data<float>();
+        for (int64_t o = 0; o < O; ++o)
+          for (int64_t c = 0; c < g.C; ++c)
+            for (int64_t t = 0; t < KK; ++t) {
+              const float v = src[(o * KK + t) * g.C + c];
+              float& d = dw[(o * g.C + c) * KK + t];
+              d = acc ? d + v : v;
+            }
+      });
+    }
+    if (n.needs(0)) {
+      Tensor dx_nhwc = Tensor::empty({g.N, g.H, g.W, g.C});
+      detail::conv2d_nhwc_backward_input(s, pg, keep_w.data<float>(), dx_nhwc.data<float>());
+      Tensor dx = Tensor::empty(sx);
+      to_channels_last(g, dx_nhwc.data<float>(), dx.data<float>(), true);
+      n.add_grad(0, dx);
+    }
+  });
+}
+
 // float32 through conv_kernel.hpp: no im2col matrix, no layout transposes.
 Var conv2d_direct(const Var& x, const Var& weight, const Var& bias, const Geometry& g) {
   const detail::ConvShape s{g.N,  g.C,  g.H,  g.W,  weight.size(0), g.KH, g.KW,
@@ -228,6 +281,9 @@ Var conv2d_impl(const Var& x, const Var& weight, const Var& bias, int64_t sh, in
   // transposes of a large, thin image cost more than its FLOPs).
   if (x.dtype() == DType::kF32 && weight.dtype() == DType::kF32 && detail::use_direct_conv(ckk)) {
     return conv2d_direct(x, weight, bias, g);
+  }
+  if (x.dtype() == DType::kF32 && weight.dtype() == DType::kF32 && detail::use_nhwc_conv(ckk)) {
+    return conv2d_nhwc(x, weight, bias, g);
   }
   return dispatch_float(x.dtype(), [&]<class T>() {
     Tensor col = Tensor::empty({g.N * P, ckk}, x.dtype());

@@ -1,0 +1,353 @@
+// The NHWC implicit-GEMM convolution of conv_kernel.hpp. With M = N * OH * OW output pixels and
+// K = KH * KW * C columns in (kh, kw, c) order:
+//   forward   Y[M, O]  = X[M, K] . W^T[K, O]       (X: the implicit im2col of the NHWC image)
+//   input     dX[M, K] = G[M, O] . W[O, K]         (slab by slab, each added back at once)
+//   weight    dW[O, K] = G^T[O, M] . X[M, K]       (fixed chunks of samples)
+// Row m of X is C-long runs of the image, one per tap, so the packers copy contiguous memory
+// (a memcpy per 32 columns in the weight gradient) instead of gathering strided pixels. Y is
+// transposed into the NCHW output block by block while it is in L2, and G is packed straight
+// from the NCHW output gradient (MR pixels of a channel plane are contiguous), so neither
+// crosses layouts in memory.
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
+#include "libcore/autograd/conv_kernel.hpp"
+#include "libcore/autograd/gemm_kernel.hpp"
+#include "libcore/autograd/parallel.hpp"
+#include "libcore/autograd/tensor.hpp"
+
+namespace histpol::ag::detail {
+
+#if defined(__AVX512F__)
+
+namespace {
+
+constexpr int64_t kMR = kSgemmMR, kNR = kSgemmNR;
+
+// A per-thread scratch buffer that only grows (allocation-free in the steady state).
+template <class T>
+T* grow(std::vector<T>& v, int64_t count) {
+  if (static_cast<int64_t>(v.size()) < count) v.resize(static_cast<size_t>(count));
+  return v.data();
+}
+
+// count zeros, read in place of a tap that falls in the padding.
+const float* zeros(int64_t count) {
+  thread_local std::vector<float> z;
+  return grow(z, count);  // resize value-initialises: the buffer is all zeros
+}
+
+// Where output pixel m's taps start: the image offset of tap (0, 0) and its input (h, w).
+struct Origin {
+  int64_t n, h, w;
+};
+inline Origin origin_of(const ConvShape& s, int64_t m) {
+  const int64_t P = s.OH * s.OW, n = m / P, pix = m % P;
+  return {n, pix / s.OW * s.SH - s.PH, pix % s.OW * s.SW - s.PW};
+}
+// The C channels that tap (kh, kw) of a pixel reads, or null in the padding.
+inline const float* tap_ptr(const ConvShape& s, const float* x, const Origin& o, int64_t kh,
+                            int64_t kw) {
+  const int64_t h = o.h + kh, w = o.w + kw;
+  if (h < 0 || h >= s.H || w < 0 || w >= s.W) return nullptr;
+  return x + ((o.n * s.H + h) * s.W + w) * s.C;
+}
+
+// d[p * width + r] = rows[r][p] for r < nrows, p < len: 4 x 4 blocks through SSE registers.
+void transpose_rows(const float* const* rows, int64_t nrows, int64_t len, float* d,
+                    int64_t width) {
+  const int64_t r4 = nrows / 4 * 4, p4 = len / 4 * 4;
+  for (int64_t r = 0; r < r4; r += 4) {
+    const float *s0 = rows[r], *s1 = rows[r + 1], *s2 = rows[r + 2], *s3 = rows[r + 3];
+    int64_t p = 0;
+    for (; p < p4; p += 4) {
+      __m128 x0 = _mm_loadu_ps(s0 + p), x1 = _mm_loadu_ps(s1 + p);
+      __m128 x2 = _mm_loadu_ps(s2 + p), x3 = _mm_loadu_ps(s3 + p);
+      _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
+      _mm_storeu_ps(d + p * width + r, x0);
+      _mm_storeu_ps(d + (p + 1) * width + r, x1);
+      _mm_storeu_ps(d + (p + 2) * width + r, x2);
+      _mm_storeu_ps(d + (p + 3) * width + r, x3);
+    }
+    for (; p < len; ++p) {
+      d[p * width + r] = s0[p], d[p * width + r + 1] = s1[p];
+      d[p * width + r + 2] = s2[p], d[p * width + r + 3] = s3[p];
+    }
+  }
+  for (int64_t r = r4; r < nrows; ++r) {
+    for (int64_t p = 0; p < len; ++p) d[p * width + r] = rows[r][p];
+  }
+}
+
+// dst[c * ld_dst + r] = src[r * ld_src + c] (+ add[c]) for r < rows, c < cols: 4 x 4 blocks
+// through SSE registers.
+void transpose_add(const float* src, int64_t rows, int64_t cols, int64_t ld_src, float* dst,
+                   int64_t ld_dst, const float* add) {
+  const int64_t r4 = rows / 4 * 4, c4 = cols / 4 * 4;
+  for (int64_t c = 0; c < c4; c += 4) {
+    const __m128 a = add ? _mm_loadu_ps(add + c) : _mm_setzero_ps();
+    const __m128 a0 = _mm_shuffle_ps(a, a, 0x00), a1 = _mm_shuffle_ps(a, a, 0x55);
+    const __m128 a2 = _mm_shuffle_ps(a, a, 0xAA), a3 = _mm_shuffle_ps(a, a, 0xFF);
+    float* d = dst + c * ld_dst;
+    int64_t r = 0;
+    for (; r < r4; r += 4) {
+      const float* s0 = src + r * ld_src + c;
+      __m128 x0 = _mm_loadu_ps(s0), x1 = _mm_loadu_ps(s0 + ld_src);
+      __m128 x2 = _mm_loadu_ps(s0 + 2 * ld_src), x3 = _mm_loadu_ps(s0 + 3 * ld_src);
+      _MM_TRANSPOSE4_PS(x0, x1, x2, x3);
+      _mm_storeu_ps(d + r, _mm_add_ps(x0, a0));
+      _mm_storeu_ps(d + ld_dst + r, _mm_add_ps(x1, a1));
+      _mm_storeu_ps(d + 2 * ld_dst + r, _mm_add_ps(x2, a2));
+      _mm_storeu_ps(d + 3 * ld_dst + r, _mm_add_ps(x3, a3));
+    }
+    for (; r < rows; ++r) {
+      for (int64_t i = 0; i < 4; ++i) {
+        d[i * ld_dst + r] = src[r * ld_src + c + i] + (add ? add[c + i] : 0.f);
+      }
+    }
+  }
+  for (int64_t c = c4; c < cols; ++c) {
+    const float a = add ? add[c] : 0.f;
+    for (int64_t r = 0; r < rows; ++r) dst[c * ld_dst + r] = src[r * ld_src + c] + a;
+  }
+}
+
+// d[i] = src[i] for i < count <= 16, through one masked register.
+inline void copy_short(const float* src, int64_t count, float* d) {
+  const auto m = static_cast<__mmask16>((1u << count) - 1u);
+  _mm512_mask_storeu_ps(d, m, _mm512_maskz_loadu_ps(m, src));
+}
+
+// Rows [m0, m0 + count) and k range [p0, p0 + kc) of the implicit X into MR-tall panels (the
+// PanelPacker layout of gemm_kernel.hpp; a short last panel's missing rows are not written).
+void pack_x_rows(const ConvShape& s, const float* x, int64_t m0, int64_t count, int64_t p0,
+                 int64_t kc, float* dst) {
+  const float* zero = zeros(s.C);
+  for (int64_t ir = 0; ir < count; ir += kMR) {
+    const int64_t mr = std::min(kMR, count - ir);
+    Origin org[kMR];
+    for (int64_t i = 0; i < mr; ++i) org[i] = origin_of(s, m0 + ir + i);
+    float* d = dst + ir * kc;
+    for (int64_t p = p0; p < p0 + kc;) {
+      const int64_t tap = p / s.C, c0 = p % s.C, len = std::min(s.C - c0, p0 + kc - p);
+      const int64_t kh = tap / s.KW, kw = tap % s.KW;
+      const float* rows[kMR];
+      for (int64_t i = 0; i < mr; ++i) {
+        const float* t = tap_ptr(s, x, org[i], kh, kw);
+        rows[i] = t ? t + c0 : zero;
+      }
+      transpose_rows(rows, mr, len, d + (p - p0) * kMR, kMR);
+      p += len;
+    }
+  }
+}
+
+// The weight as a product's op(B) [k, n], packed once, whole (pack_b_all, in parallel).
+Tensor pack_weight(bool trans_b, const float* w, int64_t ldb, int64_t n, int64_t k) {
+  Tensor packed = Tensor::empty({packed_b_floats(n, k)});
+  float* pb = packed.data<float>();
+  const int64_t kblocks = (k + kSgemmKBlock - 1) / kSgemmKBlock;
+  parallel_for(kblocks, 1, [&](int64_t lo, int64_t hi) { pack_b_all(trans_b, w, ldb, n, k, lo, hi, pb); });
+  return packed;
+}
+
+}  // namespace
+
+void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, const float* bias,
+                         float* y) {
+  const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O;
+  // B = W^T [K, O]: w is stored [O, K].
+  const Tensor packed_w = pack_weight(true, w, K, O, K);
+  const float* pw = packed_w.data<float>();
+  count_gemm_flops(2 * M * O * K);
+  // Row blocks of two A blocks (kMC = 144 rows): how C is split never changes its values. Each
+  // block's [rows, O] result is still in L2 when it is transposed into the NCHW output.
+  constexpr int64_t kRows = 288;
+  const int64_t blocks = (M + kRows - 1) / kRows;
+  parallel_for(blocks, 1, [&](int64_t b0, int64_t b1) {
+    thread_local std::vector<float> block_buf;
+    float* out = grow(block_buf, kRows * O);
+    for (int64_t blk = b0; blk < b1; ++blk) {
+      const int64_t m0 = blk * kRows, rows = std::min(kRows, M - m0);
+      auto pack = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* dst) {
+        pack_x_rows(s, x, m0 + first, count, p0, kc, dst);
+      };
+      sgemm_prepacked_b(rows, O, K, pack, pw, out, O, false);
+      for (int64_t r = 0; r < rows;) {  // one run of rows per sample
+        const int64_t n = (m0 + r) / P, pix = (m0 + r) % P, len = std::min(P - pix, rows - r);
+        transpose_add(out + r * O, len, O, O, y + n * O * P + pix, P, bias);
+        r += len;
+      }
+    }
+  });
+}
+
+void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx) {
+  const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, O = s.O, C = s.C;
+  // B = W [O, K], stored as is.
+  const Tensor packed_w = pack_weight(false, w, K, K, O);
+  const float* pw = packed_w.data<float>();
+  count_gemm_flops(2 * s.N * P * O * K);
+  // Rows per slab: the [rows, K] slab of dX stays in L2 for the col2im that follows.
+  const int64_t slab_rows = std::clamp<int64_t>((1 << 16) / K / kMR * kMR, kMR, 4 * kMR);
+  // By sample: samples' input pixels are disjoint, so the adds cannot race, and each pixel's
+  // adds come in the same (row, tap) order whatever the thread count.
+  parallel_for(s.N, 1, [&](int64_t n0, int64_t n1) {
+    thread_local std::vector<float> slab_buf;
+    float* slab = grow(slab_buf, slab_rows * K);
+    for (int64_t n = n0; n < n1; ++n) {
+      float* dxn = dx + n * s.H * s.W * C;
+      std::fill_n(dxn, s.H * s.W * C, 0.f);
+      for (int64_t r0 = 0; r0 < P; r0 += slab_rows) {
+        const int64_t rows = std::min(slab_rows, P - r0);
+        // A = G: rows the slab's pixels, k the output channels; MR pixels of one channel
+        // plane are contiguous in gy.
+        auto pack_g = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* dst) {
+          for (int64_t ir = 0; ir < count; ir += kMR) {
+            const int64_t mr = std::min(kMR, count - ir);
+            const float* src = gy + (n * O + p0) * P + r0 + first + ir;
+            float* d = dst + ir * kc;
+            for (int64_t p = 0; p < kc; ++p, src += P, d += kMR) copy_short(src, mr, d);
+          }
+        };
+        sgemm_prepacked_b(rows, K, O, pack_g, pw, slab, K, false);
+        for (int64_t r = 0; r < rows; ++r) {
+          const Origin org = origin_of(s, n * P + r0 + r);
+          const float* src = slab + r * K;
+          for (int64_t kh = 0; kh < s.KH; ++kh) {
+            for (int64_t kw = 0; kw < s.KW; ++kw, src += C) {
+              const int64_t h = org.h + kh, wi = org.w + kw;
+              if (h < 0 || h >= s.H || wi < 0 || wi >= s.W) continue;
+              float* d = dxn + (h * s.W + wi) * C;
+              for (int64_t c = 0; c < C; ++c) d[c] += src[c];
+            }
+          }
+        }
+      }
+    }
+  });
+}
+
+void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw) {
+  const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O, C = s.C;
+  const int64_t mpad = (O + kMR - 1) / kMR * kMR;
+  count_gemm_flops(2 * O * K * M);
+  // A = G^T: rows o, k the pixels [q0 + p0, q0 + p0 + kc); a transposing copy of gy's channel
+  // planes, sample by sample.
+  auto pack_g = [&](int64_t q0, int64_t first, int64_t count, int64_t p0, int64_t kc,
+                    float* dst) {
+    for (int64_t ir = 0; ir < count; ir += kMR) {
+      const int64_t mr = std::min(kMR, count - ir);
+      for (int64_t p = 0; p < kc;) {
+        const int64_t q = q0 + p0 + p, n = q / P, pix = q % P, len = std::min(P - pix, kc - p);
+        pack_transposed(gy + (n * O + first + ir) * P + pix, P, mr, len, dst + ir * kc + p * kMR,
+                        kMR);
+        p += len;
+      }
+    }
+  };
+  // A for pixels [q0, q0 + pixels), whole, in pack_a_all's layout (k block by k block).
+  auto prepack_g = [&](int64_t q0, int64_t pixels, int64_t blk0, int64_t blk1, float* packed) {
+    for (int64_t blk = blk0; blk < blk1; ++blk) {
+      const int64_t pc = blk * kSgemmKBlock;
+      pack_g(q0, 0, O, pc, std::min(kSgemmKBlock, pixels - pc), packed + pc * mpad);
+    }
+  };
+  // B = X: rows the pixels, columns (kh, kw, c) from k0 on, copied as C-long runs.
+  auto pack_x = [&](int64_t q0, int64_t k0, int64_t first, int64_t count, int64_t p0, int64_t kc,
+                    float* dst) {
+    thread_local std::vector<Origin> org_buf;
+    Origin* org = grow(org_buf, kc);
+    for (int64_t p = 0; p < kc; ++p) org[p] = origin_of(s, q0 + p0 + p);
+    for (int64_t jr = 0; jr < count; jr += kNR) {
+      const int64_t j0 = k0 + first + jr, nr = std::min(kNR, count - jr);
+      float* d = dst + jr * kc;
+      for (int64_t p = 0; p < kc; ++p, d += kNR) {
+        for (int64_t j = 0; j < nr;) {
+          const int64_t tap = (j0 + j) / C, c = (j0 + j) % C, len = std::min(C - c, nr - j);
+          const float* t = tap_ptr(s, x, org[p], tap / s.KW, tap % s.KW);
+          if (t) {
+            std::memcpy(d + j, t + c, len * sizeof(float));
+          } else {
+            std::fill_n(d + j, len, 0.f);
+          }
+          j += len;
+        }
+        std::fill(d + nr, d + kNR, 0.f);
+      }
+    }
+  };
+  // dW[:, k0 : k0 + nk] over pixels [q0, q0 + pixels) from a prepacked A.
+  auto product = [&](int64_t q0, int64_t pixels, const float* packed_g, int64_t k0, int64_t nk,
+                     float* out) {
+    auto pack_slab = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* dst) {
+      pack_x(q0, k0, first, count, p0, kc, dst);
+    };
+    sgemm_panels(O, nk, pixels, packed_g, nullptr, pack_slab, out + k0, K, false);
+  };
+  if (M < 4 * std::max(O, K)) {
+    // A short reduction (deep layers, few pixels): one product, split by column slabs of 64
+    // (each summed over all pixels, so the split never changes a value), A packed once.
+    Tensor packed = Tensor::empty({mpad * M});
+    float* pg = packed.data<float>();
+    parallel_for((M + kSgemmKBlock - 1) / kSgemmKBlock, 1,
+                 [&](int64_t b0, int64_t b1) { prepack_g(0, M, b0, b1, pg); });
+    constexpr int64_t kSlab = 64;
+    parallel_for((K + kSlab - 1) / kSlab, 1, [&](int64_t s0, int64_t s1) {
+      for (int64_t sl = s0; sl < s1; ++sl) {
+        product(0, M, pg, sl * kSlab, std::min(kSlab, K - sl * kSlab), dw);
+      }
+    });
+    return;
+  }
+  // A long reduction: fixed chunks of whole k blocks of pixels (a shape-only choice), each with
+  // a private partial product, added in chunk order, so the summation order does not depend on
+  // the thread count.
+  const int64_t chunk = std::max(kSgemmKBlock, ((M + 7) / 8 + kSgemmKBlock - 1) / kSgemmKBlock *
+                                                   kSgemmKBlock);
+  const int64_t chunks = (M + chunk - 1) / chunk;
+  // Column slabs of at most 512: a k block of B (256 x 512 floats) stays in L2.
+  const int64_t nslabs = (K + 511) / 512, slab = ((K + nslabs - 1) / nslabs + kNR - 1) / kNR * kNR;
+  Tensor partial = Tensor::empty({chunks, O, K});
+  float* pp = partial.data<float>();
+  parallel_for(chunks, 1, [&](int64_t c0, int64_t c1) {
+    thread_local std::vector<float> a_buf;
+    for (int64_t ci = c0; ci < c1; ++ci) {
+      const int64_t q0 = ci * chunk, pixels = std::min(chunk, M - q0);
+      float* pg = grow(a_buf, mpad * pixels);
+      prepack_g(q0, pixels, 0, (pixels + kSgemmKBlock - 1) / kSgemmKBlock, pg);
+      for (int64_t k0 = 0; k0 < K; k0 += slab) {
+        product(q0, pixels, pg, k0, std::min(slab, K - k0), pp + ci * O * K);
+      }
+    }
+  });
+  parallel_for(O * K, kElementwiseGrain, [&](int64_t lo, int64_t hi) {
+    for (int64_t i = lo; i < hi; ++i) {
+      float v = 0.f;
+      for (int64_t ci = 0; ci < chunks; ++ci) v += pp[ci * O * K + i];
+      dw[i] = v;
+    }
+  });
+}
+
+#else  // no AVX-512: use_nhwc_conv() is false and these are never called
+
+void conv2d_nhwc_forward(const ConvShape&, const float*, const float*, const float*, float*) {
+  std::abort();
+}
+void conv2d_nhwc_backward_input(const ConvShape&, const float*, const float*, float*) {
+  std::abort();
+}
+void conv2d_nhwc_backward_weight(const ConvShape&, const float*, const float*, float*) {
+  std::abort();
+}
+
+#endif
+
+}  // namespace histpol::ag::detail
