@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "libcore/base/atomic_file.hpp"
+#include "tests/support/scratch.hpp"
 
 namespace fs = std::filesystem;
 
@@ -21,7 +22,7 @@ struct Result {
 
 Result run(const std::string& args) {
   static int counter = 0;
-  const fs::path err_file = fs::temp_directory_path() / ("histpol_cli_err_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
+  const fs::path err_file = histpol::test::scratch_root() / ("cli_err_" + std::to_string(counter++));
   const std::string cmd = std::string(HISTPOL_BINARY_DIR) + "/bin/histpol " + args + " 2>" + err_file.string();
   Result r;
   FILE* pipe = popen(cmd.c_str(), "r");
@@ -35,12 +36,7 @@ Result run(const std::string& args) {
   return r;
 }
 
-fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("histpol_cli_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path scratch(const std::string& name) { return histpol::test::scratch_dir("cli_" + name); }
 
 }  // namespace
 

@@ -30,7 +30,7 @@ const Exported& exported() {
   static const Exported e = [] {
     trainers::TrainOptions o;
     o.dataset = test::tiny_dataset();
-    o.out = test::scratch_dir("export_run");
+    o.out = test::scratch_path("export_run");
     o.policy = "hist-act";
     o.progress = false;
     o.policy_overrides = test::tiny_policy();
@@ -38,7 +38,7 @@ const Exported& exported() {
     o.train.batch_size = 4;
     o.train.threads = 1;
     trainers::run_training(o);
-    Exported out{o.out, test::scratch_dir("export_bundle")};
+    Exported out{o.out, test::scratch_path("export_bundle")};
     export_bundle({o.out, out.bundle});
     return out;
   }();
@@ -57,7 +57,7 @@ std::string load_error(const fs::path& bundle) {
 }
 
 fs::path copy_bundle(const std::string& name) {
-  const fs::path dir = test::scratch_dir(name);
+  const fs::path dir = test::scratch_path(name);
   fs::copy(exported().bundle, dir, fs::copy_options::recursive);
   return dir;
 }
@@ -137,7 +137,7 @@ TEST(Export, MismatchedManifestsAreRefused) {
 TEST(Export, UnfinishedRunsCannotBeExported) {
   trainers::TrainOptions o;
   o.dataset = test::tiny_dataset();
-  o.out = test::scratch_dir("unfinished");
+  o.out = test::scratch_path("unfinished");
   o.progress = false;
   o.policy_overrides = test::tiny_policy();
   o.train.steps = 20;
@@ -146,7 +146,7 @@ TEST(Export, UnfinishedRunsCannotBeExported) {
   o.stop_after = 5;
   trainers::run_training(o);
   try {
-    export_bundle({o.out, test::scratch_dir("unfinished_bundle")});
+    export_bundle({o.out, test::scratch_path("unfinished_bundle")});
     FAIL();
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("not finished"), std::string::npos);

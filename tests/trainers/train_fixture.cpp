@@ -1,8 +1,6 @@
 // The tiny dataset behind the trainer tests.
 #include "tests/trainers/train_fixture.hpp"
 
-#include <unistd.h>
-
 #include "formats/ingest/ingest.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/perception/track_stage.hpp"
@@ -13,8 +11,7 @@ namespace fs = std::filesystem;
 
 const fs::path& tiny_dataset() {
   static const fs::path dir = [] {
-    const fs::path root = fs::temp_directory_path() / ("histpol_trainers_" + std::to_string(::getpid()));
-    fs::remove_all(root);
+    const fs::path root = scratch_dir("trainers");
     RiseFixture fx;
     fx.frames = 30;
     fx.write_calibration(root / "src");
@@ -43,12 +40,6 @@ const fs::path& tiny_dataset() {
     dataset::build_dataset(d);
     return root / "ds";
   }();
-  return dir;
-}
-
-fs::path scratch_dir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("histpol_trainers_" + std::to_string(::getpid()) + "_" + name);
-  fs::remove_all(dir);
   return dir;
 }
 

@@ -6,12 +6,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tests/support/scratch.hpp"  // scratch_path for run and bundle directories
+
 namespace histpol::test {
 
 // Built once per test binary under a temporary directory; returns the dataset directory.
 const std::filesystem::path& tiny_dataset();
-// A per-test scratch directory (removed first).
-std::filesystem::path scratch_dir(const std::string& name);
 // Policy overrides that make a model train in milliseconds per step.
 nlohmann::json tiny_policy();
 

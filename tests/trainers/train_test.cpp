@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 TrainOptions tiny_run(const std::string& name, const std::string& policy = "hist-act") {
   TrainOptions o;
   o.dataset = test::tiny_dataset();
-  o.out = test::scratch_dir(name);
+  o.out = test::scratch_path(name);
   o.policy = policy;
   o.progress = false;
   o.policy_overrides = test::tiny_policy();

@@ -4,17 +4,13 @@
 #include <gtest/gtest.h>
 
 #include "libcore/base/error.hpp"
+#include "tests/support/scratch.hpp"
 
 namespace fs = std::filesystem;
 using namespace histpol;
 
 namespace {
-fs::path fresh_dir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("histpol_test_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path fresh_dir(const std::string& name) { return test::scratch_dir(name); }
 }  // namespace
 
 TEST(AtomicFile, WritesAndReadsBack) {

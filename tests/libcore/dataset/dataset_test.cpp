@@ -12,6 +12,7 @@
 #include "libcore/dataset/rotation6d.hpp"
 #include "libcore/perception/track_stage.hpp"
 #include "tests/formats/ingest/rise_fixture.hpp"
+#include "tests/support/scratch.hpp"
 
 using namespace histpol;
 using namespace histpol::dataset;
@@ -43,8 +44,7 @@ struct Built {
 const Built& built() {
   static Built b = [] {
     Built out;
-    out.dir = fs::temp_directory_path() / ("histpol_dataset_" + std::to_string(::getpid()));
-    fs::remove_all(out.dir);
+    out.dir = test::scratch_dir("dataset");
     out.fx.frames = 30;
     out.fx.write_calibration(out.dir / "src");
     out.fx.write_episode(out.dir / "src", "ep_a", out.fx.timestamp(6));

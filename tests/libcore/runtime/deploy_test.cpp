@@ -10,6 +10,7 @@
 #include "libcore/dataset/rotation6d.hpp"
 #include "libcore/runtime/deploy.hpp"
 #include "libcore/runtime/scripted_policy.hpp"
+#include "tests/support/scratch.hpp"
 
 namespace histpol::runtime {
 namespace {
@@ -17,12 +18,7 @@ namespace fs = std::filesystem;
 
 constexpr int kWidth = 160, kHeight = 120;
 
-fs::path temp_dir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("histpol_runtime_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path temp_dir(const std::string& name) { return test::scratch_dir("runtime_" + name); }
 
 // Returns chunks that move the TCP by `drift_m` along x per step from the current pose (0: hold),
 // and keeps every input it was given.

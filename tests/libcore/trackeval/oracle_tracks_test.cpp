@@ -3,8 +3,6 @@
 #include "libcore/trackeval/oracle_tracks.hpp"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
-
 #include <filesystem>
 
 #include "formats/ingest/ingest.hpp"
@@ -13,6 +11,7 @@
 #include "libcore/perception/track_stage.hpp"
 #include "libcore/sim/record.hpp"
 #include "libcore/trackeval/track_eval.hpp"
+#include "tests/support/scratch.hpp"
 
 namespace histpol::trackeval {
 namespace {
@@ -22,8 +21,7 @@ namespace fs = std::filesystem;
 // ingested and tracked in 3D.
 const fs::path& tracked_store() {
   static const fs::path store = [] {
-    const fs::path root = fs::temp_directory_path() / ("histpol_oracle_" + std::to_string(::getpid()));
-    fs::remove_all(root);
+    const fs::path root = test::scratch_dir("oracle");
     sim::RecordOptions r;
     r.task = "guess_easy";
     r.episodes = 1;

@@ -1,0 +1,57 @@
+// `histpol evaluate BUNDLE --dataset DS [--split val|train] [--json]`: open-loop action error.
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "cli/cli_common.hpp"
+#include "trainers/src/evaluate.hpp"
+
+namespace histpol::cli {
+namespace {
+
+struct EvaluateArgs {
+  trainers::EvaluateOptions options;
+  bool quiet = false;
+  bool json = false;
+};
+
+void print_row(const char* name, const trainers::ActionError& e) {
+  std::printf("  %-22s %8.1f mm %8.2f deg %8.1f mm %10.4f\n", name, e.xyz_m * 1e3, e.rotation_deg, e.gripper_m * 1e3, e.l1_normalised);
+}
+
+int run_evaluate(EvaluateArgs& a) {
+  a.options.progress = progress_enabled(a.quiet);
+  const trainers::EvaluateResult r = trainers::evaluate_offline(a.options);
+  if (a.json) {
+    std::cout << r.to_json().dump(2) << "\n";
+    return kExitOk;
+  }
+  std::printf("evaluate %s on %s (%lld samples, %lld episodes), open loop:\n", r.policy.c_str(), r.split.c_str(),
+              static_cast<long long>(r.samples), static_cast<long long>(r.episodes));
+  std::printf("  %-22s %11s %12s %11s %10s\n", "", "position", "rotation", "gripper", "L1 (norm)");
+  print_row("all chunk steps", r.all);
+  print_row("chunk step 0", r.first_step);
+  print_row("episode start (reach)", r.episode_start);
+  std::printf("  median chunk position error %.1f mm; by chunk step (mm):", r.median_xyz_m * 1e3);
+  for (size_t k = 0; k < r.xyz_m_by_step.size(); k += 5) std::printf(" [%zu] %.1f", k, r.xyz_m_by_step[k] * 1e3);
+  std::printf(" [%zu] %.1f\n", r.xyz_m_by_step.size() - 1, r.xyz_m_by_step.back() * 1e3);
+  return kExitOk;
+}
+
+void register_evaluate(CLI::App& root, CommandList& commands) {
+  auto a = std::make_shared<EvaluateArgs>();
+  auto& o = a->options;
+  CLI::App* app = root.add_subcommand("evaluate", "Open-loop action error of a bundle on a track dataset's episodes");
+  app->add_option("BUNDLE", o.bundle, "Exported policy bundle (histpol export)")->required();
+  app->add_option("--dataset", o.dataset, "Track dataset (histpol dataset), normalised like the bundle's")->required();
+  app->add_option("--split", o.split, "Episodes to evaluate on")->check(CLI::IsMember({"val", "train"}))->capture_default_str();
+  app->add_option("--max-samples", o.max_samples, "Evaluate this many evenly spaced samples (0: all)")->check(CLI::NonNegativeNumber);
+  app->add_option("--threads", o.threads, "Threads")->check(CLI::Range(1, 64))->capture_default_str();
+  app->add_flag("--quiet", a->quiet, "No progress bar");
+  app->add_flag("--json", a->json, "Print the result as JSON");
+  commands.push_back({app, [a] { return run_evaluate(*a); }});
+}
+
+}  // namespace
+HISTPOL_REGISTER_COMMAND(85, register_evaluate);
+}  // namespace histpol::cli

@@ -1,0 +1,135 @@
+// histpol evaluate: the open-loop errors agree with the policy's own training loss and with
+// errors computed by hand in metres, and a dataset the bundle was not trained like is refused.
+#include "trainers/src/evaluate.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "libcore/base/atomic_file.hpp"
+#include "libcore/base/error.hpp"
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/policy/bundle.hpp"
+#include "tests/trainers/train_fixture.hpp"
+#include "trainers/src/train.hpp"
+
+namespace histpol::trainers {
+namespace {
+namespace fs = std::filesystem;
+
+const fs::path& bundle() {
+  static const fs::path dir = [] {
+    TrainOptions o;
+    o.dataset = test::tiny_dataset();
+    o.out = test::scratch_path("evaluate_run");
+    o.policy = "hist-act";
+    o.progress = false;
+    o.policy_overrides = test::tiny_policy();
+    o.train.steps = 20;
+    o.train.batch_size = 4;
+    o.train.threads = 1;
+    run_training(o);
+    const fs::path out = test::scratch_path("evaluate_bundle");
+    policy::export_bundle({o.out, out});
+    return out;
+  }();
+  return dir;
+}
+
+EvaluateOptions options() {
+  EvaluateOptions o;
+  o.bundle = bundle();
+  o.dataset = test::tiny_dataset();
+  o.threads = 1;
+  o.batch_size = 5;  // not a divisor of the sample count: the last batch is partial
+  o.progress = false;
+  return o;
+}
+
+TEST(Evaluate, NormalisedErrorIsThePolicysL1LossAndMetresMatchByHand) {
+  const EvaluateResult r = evaluate_offline(options());
+  const dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
+  const policy::Bundle b = policy::load_bundle(bundle());
+  const int64_t n = ds.size(dataset::Split::kVal);
+  ASSERT_GT(n, 5);
+  EXPECT_EQ(r.samples, n);
+  EXPECT_EQ(r.split, "val");
+  EXPECT_EQ(r.policy, "hist-act");
+  ASSERT_EQ(r.xyz_m_by_step.size(), static_cast<size_t>(ds.horizon()));
+
+  // The policy's loss on one sample at a time, and the position error of the executed (first)
+  // action by hand, against the evaluator's batched numbers.
+  ag::NoGradGuard no_grad;
+  dataset::AugmentOptions none;
+  none.random_drop = false;
+  std::mt19937_64 rng(0);
+  double loss = 0, first_xyz = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    const dataset::Sample s = ds.sample(dataset::Split::kVal, i, rng, none);
+    const policy::Batch batch = policy::collate({s}, b.config, true);
+    loss += b.model->loss(batch).item() / static_cast<double>(n);
+    const ag::Tensor pred = b.model->predict(batch, 0);
+    double p[10], t[10];
+    for (int c = 0; c < 10; ++c) p[c] = pred.data<float>()[c], t[c] = s.actions[static_cast<size_t>(c)];
+    b.normalization.denormalize_action(p);
+    b.normalization.denormalize_action(t);
+    first_xyz += std::hypot(p[0] - t[0], p[1] - t[1], p[2] - t[2]) / static_cast<double>(n);
+  }
+  EXPECT_NEAR(r.all.l1_normalised, loss, 1e-5);
+  EXPECT_NEAR(r.first_step.xyz_m, first_xyz, 1e-6);
+  EXPECT_GT(r.all.xyz_m, 0.0);
+  EXPECT_GE(r.all.rotation_deg, 0.0);
+  EXPECT_LT(r.all.rotation_deg, 180.0);
+  // The chunk-step errors average to the overall one (every sample has every step).
+  double mean_by_step = 0;
+  for (double e : r.xyz_m_by_step) mean_by_step += e / static_cast<double>(r.xyz_m_by_step.size());
+  EXPECT_NEAR(mean_by_step, r.all.xyz_m, 1e-9);
+  EXPECT_NEAR(r.xyz_m_by_step[0], r.first_step.xyz_m, 1e-12);
+  // One start sample per validation episode.
+  EXPECT_EQ(r.episodes, 1);
+  EXPECT_GT(r.episode_start.xyz_m, 0.0);
+  const auto j = r.to_json();
+  EXPECT_EQ(j.at("samples"), n);
+  EXPECT_NEAR(j.at("all").at("xyz_m").get<double>(), r.all.xyz_m, 1e-12);
+}
+
+TEST(Evaluate, SubsamplingAndTheTrainingSplit) {
+  EvaluateOptions o = options();
+  o.split = "train";
+  o.max_samples = 7;
+  const EvaluateResult r = evaluate_offline(o);
+  EXPECT_EQ(r.samples, 7);
+  EXPECT_EQ(r.split, "train");
+  EXPECT_GE(r.episodes, 1);
+}
+
+std::string evaluate_error(const EvaluateOptions& o) {
+  try {
+    evaluate_offline(o);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
+TEST(Evaluate, RefusesADatasetNormalisedDifferently) {
+  // A copy of the dataset whose workspace box differs from the bundle's.
+  const fs::path copy = test::scratch_path("evaluate_other_ds");
+  fs::copy(test::tiny_dataset(), copy, fs::copy_options::recursive);
+  auto config = nlohmann::json::parse(read_file(copy / "dataset.json"));
+  config["normalization"]["trans_min"][0] = config["normalization"]["trans_min"][0].get<double>() - 0.1;
+  write_file_atomic(copy / "dataset.json", config.dump());
+  EvaluateOptions o = options();
+  o.dataset = copy;
+  const std::string e = evaluate_error(o);
+  EXPECT_NE(e.find("normalisation differs"), std::string::npos) << e;
+  EXPECT_NE(e.find("dataset.json"), std::string::npos) << e;
+
+  o = options();
+  o.split = "test";
+  EXPECT_NE(evaluate_error(o).find("unknown split 'test'"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace histpol::trainers

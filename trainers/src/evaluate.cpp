@@ -1,0 +1,157 @@
+// Open-loop evaluation of a bundle on a track dataset.
+#include "trainers/src/evaluate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <random>
+
+#include "libcore/autograd/parallel.hpp"
+#include "libcore/base/error.hpp"
+#include "libcore/base/progress.hpp"
+#include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/rotation6d.hpp"
+#include "libcore/policy/bundle.hpp"
+
+namespace histpol::trainers {
+namespace {
+
+// Running sums of one error class.
+struct ErrorSum {
+  double xyz = 0, rot = 0, grip = 0, l1 = 0;
+  int64_t n = 0;
+  void add(const double* pred_norm, const double* target_norm, const dataset::Normalization& norm) {
+    double p[10], t[10];
+    std::copy(pred_norm, pred_norm + 10, p);
+    std::copy(target_norm, target_norm + 10, t);
+    for (int k = 0; k < 10; ++k) l1 += std::abs(p[k] - t[k]) / 10.0;
+    norm.denormalize_action(p);
+    norm.denormalize_action(t);
+    xyz += std::sqrt((p[0] - t[0]) * (p[0] - t[0]) + (p[1] - t[1]) * (p[1] - t[1]) + (p[2] - t[2]) * (p[2] - t[2]));
+    const Eigen::Matrix3d Rp = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(p + 3));
+    const Eigen::Matrix3d Rt = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(t + 3));
+    const double c = std::clamp(((Rp.transpose() * Rt).trace() - 1.0) / 2.0, -1.0, 1.0);
+    rot += std::acos(c) * 180.0 / M_PI;
+    grip += std::abs(p[9] - t[9]);
+    ++n;
+  }
+  ActionError mean() const {
+    const double d = n > 0 ? static_cast<double>(n) : 1.0;
+    return {xyz / d, rot / d, grip / d, l1 / d};
+  }
+};
+
+nlohmann::json error_json(const ActionError& e) {
+  return {{"xyz_m", e.xyz_m}, {"rotation_deg", e.rotation_deg}, {"gripper_m", e.gripper_m}, {"l1_normalised", e.l1_normalised}};
+}
+
+// The bundle must have been trained on data shaped and normalised like this dataset.
+void check_compatible(const policy::Bundle& b, const dataset::TrackDataset& ds, const EvaluateOptions& o) {
+  const auto where = [&](const std::string& field, const std::string& fix) {
+    return ErrorContext{(o.dataset / "dataset.json").string(), {}, field, fix};
+  };
+  const auto& dc = ds.config();
+  const std::string fix = "evaluate on a dataset built like the bundle's training dataset";
+  if (dc.at("obs") != b.config.obs) throw Error("the dataset's observations are '" + dc.at("obs").get<std::string>() + "', the bundle's '" + b.config.obs + "'", where("obs", fix));
+  if (ds.horizon() != b.config.horizon)
+    throw Error("the dataset's horizon is " + std::to_string(ds.horizon()) + ", the bundle's " + std::to_string(b.config.horizon), where("horizon", fix));
+  if (b.config.obs == "image" && (dc.at("image_size")[0] != b.config.image_width || dc.at("image_size")[1] != b.config.image_height))
+    throw Error("the dataset's image size is " + dc.at("image_size").dump() + ", the bundle's [" + std::to_string(b.config.image_width) + "," +
+                    std::to_string(b.config.image_height) + "]",
+                where("image_size", fix));
+  if (ds.normalization().to_json() != b.normalization.to_json())
+    throw Error("the dataset's normalisation differs from the bundle's (" + ds.normalization().to_json().dump() + " vs " +
+                    b.normalization.to_json().dump() + ")",
+                where("normalization", "evaluate on the dataset the bundle was trained on, or one built with the same --fit-workspace"));
+  const auto& episodes = dc.at("episodes");
+  if (b.config.uses_tracks() && !episodes.empty()) {
+    const auto objects = episodes.at(0).at("objects").get<std::vector<std::string>>();
+    if (objects != b.objects) throw Error("the dataset tracks " + nlohmann::json(objects).dump() + ", the bundle " + nlohmann::json(b.objects).dump(), where("objects", fix));
+  }
+}
+
+}  // namespace
+
+nlohmann::json EvaluateResult::to_json() const {
+  return {{"policy", policy},
+          {"split", split},
+          {"samples", samples},
+          {"episodes", episodes},
+          {"all", error_json(all)},
+          {"first_step", error_json(first_step)},
+          {"episode_start", error_json(episode_start)},
+          {"xyz_m_by_step", xyz_m_by_step},
+          {"median_xyz_m", median_xyz_m}};
+}
+
+EvaluateResult evaluate_offline(const EvaluateOptions& o) {
+  if (o.split != "val" && o.split != "train")
+    throw Error("unknown split '" + o.split + "'", ErrorContext{{}, {}, "--split", "use val or train"});
+  const policy::Bundle bundle = policy::load_bundle(o.bundle);
+  const dataset::TrackDataset ds = dataset::TrackDataset::open(o.dataset);
+  check_compatible(bundle, ds, o);
+  const dataset::Split split = o.split == "val" ? dataset::Split::kVal : dataset::Split::kTrain;
+  const int64_t available = ds.size(split);
+  if (available == 0)
+    throw Error("the dataset has no " + o.split + " samples", ErrorContext{o.dataset.string(), {}, "split", "rebuild it with --val-frac > 0, or use --split train"});
+  const int64_t count = o.max_samples > 0 ? std::min(o.max_samples, available) : available;
+  ag::set_num_threads(o.threads);
+  ag::NoGradGuard no_grad;
+
+  const int H = bundle.config.horizon;
+  EvaluateResult r;
+  r.policy = bundle.config.policy;
+  r.split = o.split;
+  r.samples = count;
+  ErrorSum all, first, start;
+  std::vector<ErrorSum> by_step(static_cast<size_t>(H));
+  std::vector<double> sample_means;
+  // Each episode's first sample: the first robot frame (samples start at frame 1 at the earliest).
+  std::map<std::string, int64_t> start_frame;
+  for (const auto& e : ds.config().at("episodes"))
+    start_frame[e.at("name").get<std::string>()] = std::max<int64_t>(1, e.at("robot_start_index").get<int64_t>());
+  std::map<std::string, bool> seen;
+  dataset::AugmentOptions none;
+  none.random_drop = false;
+  std::mt19937_64 unused(0);
+  ProgressBar bar("evaluate " + r.policy, count, "samples", o.progress);
+  std::vector<dataset::Sample> samples;
+  for (int64_t i = 0; i < count; ++i) {
+    samples.push_back(ds.sample(split, count == available ? i : i * available / count, unused, none));
+    if (static_cast<int>(samples.size()) < o.batch_size && i + 1 < count) continue;
+    policy::Batch batch = policy::collate(samples, bundle.config, true);
+    const ag::Tensor pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));
+    for (size_t s = 0; s < samples.size(); ++s) {
+      seen[samples[s].episode] = true;
+      const bool is_start = samples[s].frame == start_frame.at(samples[s].episode);
+      double chunk_xyz = 0;
+      for (int k = 0; k < H; ++k) {
+        double p[10], t[10];
+        for (int c = 0; c < 10; ++c) {
+          p[c] = pred.data<float>()[(s * H + k) * 10 + c];
+          t[c] = samples[s].actions[static_cast<size_t>(k) * 10 + c];
+        }
+        const double before = by_step[k].xyz;
+        by_step[k].add(p, t, bundle.normalization);
+        chunk_xyz += by_step[k].xyz - before;
+        all.add(p, t, bundle.normalization);
+        if (k == 0) first.add(p, t, bundle.normalization);
+        if (is_start) start.add(p, t, bundle.normalization);
+      }
+      sample_means.push_back(chunk_xyz / H);
+    }
+    bar.add(static_cast<int64_t>(samples.size()));
+    samples.clear();
+  }
+  bar.finish();
+  r.episodes = static_cast<int64_t>(seen.size());
+  r.all = all.mean();
+  r.first_step = first.mean();
+  r.episode_start = start.mean();
+  for (const auto& e : by_step) r.xyz_m_by_step.push_back(e.mean().xyz_m);
+  std::nth_element(sample_means.begin(), sample_means.begin() + sample_means.size() / 2, sample_means.end());
+  r.median_xyz_m = sample_means[sample_means.size() / 2];
+  return r;
+}
+
+}  // namespace histpol::trainers
