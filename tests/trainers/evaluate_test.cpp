@@ -18,24 +18,7 @@ namespace histpol::trainers {
 namespace {
 namespace fs = std::filesystem;
 
-const fs::path& bundle() {
-  static const fs::path dir = [] {
-    TrainOptions o;
-    o.dataset = test::tiny_dataset();
-    o.out = test::scratch_path("evaluate_run");
-    o.policy = "hist-act";
-    o.progress = false;
-    o.policy_overrides = test::tiny_policy();
-    o.train.steps = 20;
-    o.train.batch_size = 4;
-    o.train.threads = 1;
-    run_training(o);
-    const fs::path out = test::scratch_path("evaluate_bundle");
-    policy::export_bundle({o.out, out});
-    return out;
-  }();
-  return dir;
-}
+const fs::path& bundle() { return test::tiny_export().bundle; }
 
 EvaluateOptions options() {
   EvaluateOptions o;

@@ -20,32 +20,7 @@ namespace histpol::policy {
 namespace {
 namespace fs = std::filesystem;
 
-struct Exported {
-  fs::path run, bundle;
-};
-
-}  // namespace
-
-const Exported& exported() {
-  static const Exported e = [] {
-    trainers::TrainOptions o;
-    o.dataset = test::tiny_dataset();
-    o.out = test::scratch_path("export_run");
-    o.policy = "hist-act";
-    o.progress = false;
-    o.policy_overrides = test::tiny_policy();
-    o.train.steps = 12;
-    o.train.batch_size = 4;
-    o.train.threads = 1;
-    trainers::run_training(o);
-    Exported out{o.out, test::scratch_path("export_bundle")};
-    export_bundle({o.out, out.bundle});
-    return out;
-  }();
-  return e;
-}
-
-namespace {
+const test::TinyExport& exported() { return test::tiny_export(); }
 
 std::string load_error(const fs::path& bundle) {
   try {
@@ -163,7 +138,7 @@ namespace fs = std::filesystem;
 // The deploy runtime's view of a bundle: the manifest as its PolicySpec, and predictions through
 // the streaming track encoder equal to the network's own full-history forward pass.
 TEST(BundlePolicy, SpecAndStreamingPredictionsMatchTheBundle) {
-  const fs::path dir = policy::exported().bundle;
+  const fs::path dir = test::tiny_export().bundle;
   const std::unique_ptr<ChunkPolicy> deployed = load_bundle_policy(dir);
   const PolicySpec& spec = deployed->spec();
   const policy::Bundle b = policy::load_bundle(dir);

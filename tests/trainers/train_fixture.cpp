@@ -4,6 +4,8 @@
 #include "formats/ingest/ingest.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/perception/track_stage.hpp"
+#include "libcore/policy/bundle.hpp"
+#include "trainers/src/train.hpp"
 #include "tests/formats/ingest/rise_fixture.hpp"
 
 namespace histpol::test {
@@ -41,6 +43,25 @@ const fs::path& tiny_dataset() {
     return root / "ds";
   }();
   return dir;
+}
+
+const TinyExport& tiny_export() {
+  static const TinyExport e = [] {
+    trainers::TrainOptions o;
+    o.dataset = tiny_dataset();
+    o.out = scratch_path("export_run");
+    o.policy = "hist-act";
+    o.progress = false;
+    o.policy_overrides = tiny_policy();
+    o.train.steps = 12;
+    o.train.batch_size = 4;
+    o.train.threads = 1;
+    trainers::run_training(o);
+    TinyExport out{o.out, scratch_path("export_bundle")};
+    policy::export_bundle({o.out, out.bundle});
+    return out;
+  }();
+  return e;
 }
 
 nlohmann::json tiny_policy() {

@@ -15,4 +15,10 @@ const std::filesystem::path& tiny_dataset();
 // Policy overrides that make a model train in milliseconds per step.
 nlohmann::json tiny_policy();
 
+// A tiny HistACT trained for 12 steps on tiny_dataset() and exported; built once per binary.
+struct TinyExport {
+  std::filesystem::path run, bundle;
+};
+const TinyExport& tiny_export();
+
 }  // namespace histpol::test
