@@ -124,6 +124,36 @@ inline void copy_short(const float* src, int64_t count, float* d) {
   _mm512_mask_storeu_ps(d, m, _mm512_maskz_loadu_ps(m, src));
 }
 
+// d[k - k0] = X[pixel, k] for k in [k0, k1): the pixel's taps in one kernel row (kh) are
+// adjacent pixels of one image row, so a run of in-bounds taps is one contiguous copy (all 27
+// columns of an RGB 3 x 3 stem are three 9-float copies).
+inline void copy_x_columns(const ConvShape& s, const float* x, const Origin& o, int64_t k0,
+                           int64_t k1, float* d) {
+  const int64_t C = s.C, row = s.KW * C;
+  const int64_t kw_lo = std::clamp<int64_t>(-o.w, 0, s.KW);
+  const int64_t kw_hi = std::clamp<int64_t>(s.W - o.w, kw_lo, s.KW);
+  for (int64_t k = k0; k < k1;) {
+    const int64_t kh = k / row, end = std::min(k1, (kh + 1) * row);
+    const int64_t h = o.h + kh;
+    if (h < 0 || h >= s.H) {
+      std::fill(d + (k - k0), d + (end - k0), 0.f);
+      k = end;
+      continue;
+    }
+    // Columns of this kernel row: [0, kw_lo * C) and [kw_hi * C, row) are padding.
+    const int64_t lo = kh * row + kw_lo * C, hi = kh * row + kw_hi * C;
+    const int64_t z0 = std::min(end, std::max(k, lo));
+    std::fill(d + (k - k0), d + (z0 - k0), 0.f);
+    const int64_t c1 = std::min(end, hi);
+    if (c1 > z0) {
+      const float* src = x + ((o.n * s.H + h) * s.W + o.w) * C + (z0 - kh * row);
+      std::memcpy(d + (z0 - k0), src, (c1 - z0) * sizeof(float));
+    }
+    std::fill(d + (std::max(z0, c1) - k0), d + (end - k0), 0.f);
+    k = end;
+  }
+}
+
 // Rows [m0, m0 + count) and k range [p0, p0 + kc) of the implicit X into MR-tall panels (the
 // PanelPacker layout of gemm_kernel.hpp; a short last panel's missing rows are not written).
 void pack_x_rows(const ConvShape& s, const float* x, int64_t m0, int64_t count, int64_t p0,
@@ -213,7 +243,7 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
             const int64_t mr = std::min(kMR, count - ir);
             const float* src = gy + (n * O + p0) * P + r0 + first + ir;
             float* d = dst + ir * kc;
-            for (int64_t p = 0; p < kc; ++p, src += P, d += kMR) copy_short(src, mr, d);
+            for (int64_t p = 0; p < kc; ++p, src += P, d += kMR) std::memcpy(d, src, mr * sizeof(float));
           }
         };
         sgemm_prepacked_b(rows, K, O, pack_g, pw, slab, K, false);
@@ -235,7 +265,7 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
 }
 
 void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw) {
-  const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O, C = s.C;
+  const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O;
   const int64_t mpad = (O + kMR - 1) / kMR * kMR;
   count_gemm_flops(2 * O * K * M);
   // A = G^T: rows o, k the pixels [q0 + p0, q0 + p0 + kc); a transposing copy of gy's channel
@@ -259,7 +289,7 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
       pack_g(q0, 0, O, pc, std::min(kSgemmKBlock, pixels - pc), packed + pc * mpad);
     }
   };
-  // B = X: rows the pixels, columns (kh, kw, c) from k0 on, copied as C-long runs.
+  // B = X: rows the pixels, columns (kh, kw, c) from k0 on, copied as contiguous runs.
   auto pack_x = [&](int64_t q0, int64_t k0, int64_t first, int64_t count, int64_t p0, int64_t kc,
                     float* dst) {
     thread_local std::vector<Origin> org_buf;
@@ -269,16 +299,7 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
       const int64_t j0 = k0 + first + jr, nr = std::min(kNR, count - jr);
       float* d = dst + jr * kc;
       for (int64_t p = 0; p < kc; ++p, d += kNR) {
-        for (int64_t j = 0; j < nr;) {
-          const int64_t tap = (j0 + j) / C, c = (j0 + j) % C, len = std::min(C - c, nr - j);
-          const float* t = tap_ptr(s, x, org[p], tap / s.KW, tap % s.KW);
-          if (t) {
-            std::memcpy(d + j, t + c, len * sizeof(float));
-          } else {
-            std::fill_n(d + j, len, 0.f);
-          }
-          j += len;
-        }
+        copy_x_columns(s, x, org[p], j0, j0 + nr, d);
         std::fill(d + nr, d + kNR, 0.f);
       }
     }
