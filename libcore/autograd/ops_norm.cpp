@@ -1,6 +1,7 @@
 // Layer norm and group norm. Forward saves only the input and per-row mean / rstd (llm.c); the
 // backward uses the simplified form dx = rstd * (dxhat - mean(dxhat) - xhat * mean(dxhat*xhat)).
 #include <cmath>
+#include <vector>
 
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
@@ -8,15 +9,27 @@
 namespace histpol::ag {
 namespace {
 
+// Sums in eight independent double lanes, combined in a fixed order: the compiler vectorises
+// the lanes (a single running sum is one dependent add per element), and the result does not
+// depend on the thread count.
+constexpr int kLanes = 8;
+
+template <class T, class F>
+double lane_sum(int64_t count, F term) {
+  double lanes[kLanes] = {};
+  int64_t i = 0;
+  for (; i + kLanes <= count; i += kLanes)
+    for (int l = 0; l < kLanes; ++l) lanes[l] += static_cast<double>(term(i + l));
+  double tail = 0;
+  for (; i < count; ++i) tail += static_cast<double>(term(i));
+  return ((lanes[0] + lanes[1]) + (lanes[2] + lanes[3])) + ((lanes[4] + lanes[5]) + (lanes[6] + lanes[7])) + tail;
+}
+
 // Mean and reciprocal std of `count` values (population variance, as torch).
 template <class T>
 void moments(const T* x, int64_t count, double eps, T& mean, T& rstd) {
-  double m = 0;
-  for (int64_t i = 0; i < count; ++i) m += x[i];
-  m /= static_cast<double>(count);
-  double v = 0;
-  for (int64_t i = 0; i < count; ++i) v += (x[i] - m) * (x[i] - m);
-  v /= static_cast<double>(count);
+  const double m = lane_sum<T>(count, [&](int64_t i) { return x[i]; }) / static_cast<double>(count);
+  const double v = lane_sum<T>(count, [&](int64_t i) { return (x[i] - m) * (x[i] - m); }) / static_cast<double>(count);
   mean = static_cast<T>(m);
   rstd = static_cast<T>(1.0 / std::sqrt(v + eps));
 }
@@ -158,44 +171,61 @@ Var group_norm(const Var& x, int64_t groups, const Var& weight, const Var& bias,
       const T* px = xd.data<T>();
       const T* ps = stats.data<T>();
       const T* pw = has_w ? keep_w.data<T>() : nullptr;
-      write_grad<T>(n, 0, xd.shape(), [&](T* dx, bool acc) {
-        parallel_for(N * groups, 1, [&](int64_t b, int64_t e) {
-          for (int64_t ng = b; ng < e; ++ng) {
-            const int64_t off = ng * count, c0 = (ng % groups) * cg;
-            const T mu = ps[2 * ng], rs = ps[2 * ng + 1];
-            T mean_dh = 0, mean_dhh = 0;
-            for (int64_t i = 0; i < count; ++i) {
-              const T dh = pw ? pg[off + i] * pw[c0 + i / S] : pg[off + i];
-              mean_dh += dh;
-              mean_dhh += dh * (px[off + i] - mu) * rs;
-            }
-            mean_dh /= static_cast<T>(count);
-            mean_dhh /= static_cast<T>(count);
-            for (int64_t i = 0; i < count; ++i) {
-              const T dh = pw ? pg[off + i] * pw[c0 + i / S] : pg[off + i];
-              const T v = rs * (dh - mean_dh - (px[off + i] - mu) * rs * mean_dhh);
-              dx[off + i] = acc ? dx[off + i] + v : v;
-            }
+      // One pass per (sample, group) sums g and g * xhat per channel; they give the two group
+      // means of the dx formula and, summed over samples, the weight and bias gradients. A
+      // second pass over the same group writes dx. Inner loops run over contiguous positions.
+      std::vector<double> sums(static_cast<size_t>(N * C) * 2);
+      const bool need_x = n.needs(0);
+      auto backward_group = [&](int64_t ng, T* dx, bool acc) {
+        const int64_t nb = ng / groups, c0 = (ng % groups) * cg, off = ng * count;
+        const T mu = ps[2 * ng], rs = ps[2 * ng + 1];
+        double mean_dh = 0, mean_dhh = 0;
+        for (int64_t c = 0; c < cg; ++c) {
+          const T* gc = pg + off + c * S;
+          const T* xc = px + off + c * S;
+          const double sg = lane_sum<T>(S, [&](int64_t k) { return gc[k]; });
+          const double sgx = lane_sum<T>(S, [&](int64_t k) { return gc[k] * ((xc[k] - mu) * rs); });
+          double* out = sums.data() + (nb * C + c0 + c) * 2;
+          out[0] = sg, out[1] = sgx;
+          const double w = pw ? static_cast<double>(pw[c0 + c]) : 1.0;
+          mean_dh += w * sg, mean_dhh += w * sgx;
+        }
+        if (!dx) return;
+        const T m_dh = static_cast<T>(mean_dh / static_cast<double>(count));
+        const T m_dhh = static_cast<T>(mean_dhh / static_cast<double>(count));
+        for (int64_t c = 0; c < cg; ++c) {
+          const T w = pw ? pw[c0 + c] : T(1);
+          const T* gc = pg + off + c * S;
+          const T* xc = px + off + c * S;
+          T* dc = dx + off + c * S;
+          for (int64_t k = 0; k < S; ++k) {
+            const T v = rs * (gc[k] * w - m_dh - (xc[k] - mu) * rs * m_dhh);
+            dc[k] = acc ? dc[k] + v : v;
           }
+        }
+      };
+      if (need_x) {
+        write_grad<T>(n, 0, xd.shape(), [&](T* dx, bool acc) {
+          parallel_for(N * groups, 1, [&](int64_t b, int64_t e) {
+            for (int64_t ng = b; ng < e; ++ng) backward_group(ng, dx, acc);
+          });
         });
-      });
-      auto channel_sums = [&](size_t input, bool with_xhat) {
+      } else {
+        parallel_for(N * groups, 1, [&](int64_t b, int64_t e) {
+          for (int64_t ng = b; ng < e; ++ng) backward_group(ng, nullptr, false);
+        });
+      }
+      auto channel_sums = [&](size_t input, int which) {
         write_grad<T>(n, input, Shape{C}, [&](T* dp, bool acc) {
           for (int64_t c = 0; c < C; ++c) {
-            T s = 0;
-            for (int64_t b = 0; b < N; ++b) {
-              const int64_t ng = b * groups + c / cg;
-              for (int64_t k = 0; k < S; ++k) {
-                const int64_t i = (b * C + c) * S + k;
-                s += with_xhat ? pg[i] * (px[i] - ps[2 * ng]) * ps[2 * ng + 1] : pg[i];
-              }
-            }
-            dp[c] = acc ? dp[c] + s : s;
+            double s = 0;
+            for (int64_t b = 0; b < N; ++b) s += sums[static_cast<size_t>((b * C + c) * 2 + which)];
+            dp[c] = acc ? dp[c] + static_cast<T>(s) : static_cast<T>(s);
           }
         });
       };
-      if (has_w) channel_sums(1, true);
-      if (has_b) channel_sums(2, false);
+      if (has_w) channel_sums(1, 1);
+      if (has_b) channel_sums(2, 0);
     });
   });
 }

@@ -83,6 +83,13 @@ TEST(OpsGradcheck, LayerNormAndGroupNorm) {
   EXPECT_GRADCHECK((std::vector<Var>{x}), [&] { return layer_norm(x, Var(), Var()); });
   Var g = leaf({2, 4, 3}, 18), gw = leaf({4}, 19), gb = leaf({4}, 20);
   EXPECT_GRADCHECK((std::vector<Var>{g, gw, gb}), [&] { return group_norm(g, 2, gw, gb); });
+  // 15 positions per channel: the eight-lane sums and their tail; no affine; and an input that
+  // needs no gradient while the weight and bias do.
+  Var g4 = leaf({2, 4, 3, 5}, 23);
+  EXPECT_GRADCHECK((std::vector<Var>{g4, gw, gb}), [&] { return group_norm(g4, 2, gw, gb); });
+  EXPECT_GRADCHECK((std::vector<Var>{g4}), [&] { return group_norm(g4, 4, Var(), Var()); });
+  const Var fixed(random_tensor({3, 4, 17}, 24), false);
+  EXPECT_GRADCHECK((std::vector<Var>{gw, gb}), [&] { return group_norm(fixed, 1, gw, gb); });
 }
 
 TEST(OpsGradcheck, ShapeOps) {
