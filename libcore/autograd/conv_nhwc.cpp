@@ -20,6 +20,7 @@
 #include "libcore/autograd/conv_kernel.hpp"
 #include "libcore/autograd/gemm_kernel.hpp"
 #include "libcore/autograd/parallel.hpp"
+#include "libcore/autograd/simd_transpose.hpp"
 #include "libcore/autograd/tensor.hpp"
 
 namespace histpol::ag::detail {
@@ -59,13 +60,31 @@ inline const float* tap_ptr(const ConvShape& s, const float* x, const Origin& o,
   return x + ((o.n * s.H + h) * s.W + w) * s.C;
 }
 
-// d[p * width + r] = rows[r][p] for r < nrows, p < len: 4 x 4 blocks through SSE registers.
+// d[q * 12 + r] = rows[r][p + q] for r < 12, q < 16: one 16 x 16 register transpose (rows 12-15
+// are zeros).
+inline void transpose_12x16(const float* const* rows, int64_t p, float* d) {
+  __m512 r[16];
+  for (int i = 0; i < 12; ++i) r[i] = _mm512_loadu_ps(rows[i] + p);
+  for (int i = 12; i < 16; ++i) r[i] = _mm512_setzero_ps();
+  transpose16_in_registers(r);
+  // Each full store spills 4 zeros into the next step's slot, which the next store overwrites.
+  for (int q = 0; q < 15; ++q) _mm512_storeu_ps(d + q * 12, r[q]);
+  _mm512_mask_storeu_ps(d + 15 * 12, 0x0FFF, r[15]);
+}
+
+// d[p * width + r] = rows[r][p] for r < nrows, p < len: full 12-row panels 16 k steps at a time
+// through AVX-512 registers, the rest 4 x 4 through SSE.
 void transpose_rows(const float* const* rows, int64_t nrows, int64_t len, float* d,
                     int64_t width) {
-  const int64_t r4 = nrows / 4 * 4, p4 = len / 4 * 4;
+  int64_t p0 = 0;
+  if (nrows == 12 && width == 12) {
+    for (; p0 + 16 <= len; p0 += 16) transpose_12x16(rows, p0, d + p0 * 12);
+    if (p0 == len) return;
+  }
+  const int64_t r4 = nrows / 4 * 4, p4 = p0 + (len - p0) / 4 * 4;
   for (int64_t r = 0; r < r4; r += 4) {
     const float *s0 = rows[r], *s1 = rows[r + 1], *s2 = rows[r + 2], *s3 = rows[r + 3];
-    int64_t p = 0;
+    int64_t p = p0;
     for (; p < p4; p += 4) {
       __m128 x0 = _mm_loadu_ps(s0 + p), x1 = _mm_loadu_ps(s1 + p);
       __m128 x2 = _mm_loadu_ps(s2 + p), x3 = _mm_loadu_ps(s3 + p);
@@ -81,7 +100,7 @@ void transpose_rows(const float* const* rows, int64_t nrows, int64_t len, float*
     }
   }
   for (int64_t r = r4; r < nrows; ++r) {
-    for (int64_t p = 0; p < len; ++p) d[p * width + r] = rows[r][p];
+    for (int64_t p = p0; p < len; ++p) d[p * width + r] = rows[r][p];
   }
 }
 

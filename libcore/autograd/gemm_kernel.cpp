@@ -5,6 +5,7 @@
 // 12 x 32 tile of C held in 24 zmm registers. Edge tiles run a kernel instantiated for fewer
 // rows and store through column masks, so no padding is computed.
 #include "libcore/autograd/gemm_kernel.hpp"
+#include "libcore/autograd/simd_transpose.hpp"
 
 #include <algorithm>
 #include <cstdlib>
@@ -88,10 +89,34 @@ constexpr int64_t kDirectAMaxN = 96;
 // need when the operand's k axis is its contiguous one. 4 x 4 blocks go through SSE registers.
 void transpose_pack(const float* src, int64_t ld, int64_t rows, int64_t kc, float* d,
                     int64_t width) {
-  const int64_t r4 = rows / 4 * 4, p4 = kc / 4 * 4;
+  // Full panels, 16 k steps at a time, through one 16 x 16 register transpose per 16 rows (a
+  // 12-row panel's rows 12-15 are zeros, and each store's 4 spilled zeros are overwritten by
+  // the next step's store).
+  int64_t p0 = 0;
+  if (rows == width && (width == kMR || width == kNR)) {
+    for (; p0 + 16 <= kc; p0 += 16) {
+      for (int64_t r0 = 0; r0 < rows; r0 += 16) {
+        __m512 r[16];
+        const int64_t nr = std::min<int64_t>(16, rows - r0);
+        for (int64_t i = 0; i < 16; ++i) {
+          r[i] = i < nr ? _mm512_loadu_ps(src + (r0 + i) * ld + p0) : _mm512_setzero_ps();
+        }
+        transpose16_in_registers(r);
+        float* dp = d + p0 * width + r0;
+        if (nr == 16) {
+          for (int64_t q = 0; q < 16; ++q) _mm512_storeu_ps(dp + q * width, r[q]);
+        } else {
+          for (int64_t q = 0; q < 15; ++q) _mm512_storeu_ps(dp + q * width, r[q]);
+          _mm512_mask_storeu_ps(dp + 15 * width, static_cast<__mmask16>((1u << nr) - 1), r[15]);
+        }
+      }
+    }
+    if (p0 == kc) return;
+  }
+  const int64_t r4 = rows / 4 * 4, p4 = p0 + (kc - p0) / 4 * 4;
   for (int64_t r = 0; r < r4; r += 4) {
     const float* s0 = src + r * ld;
-    int64_t p = 0;
+    int64_t p = p0;
     for (; p < p4; p += 4) {
       __m128 x0 = _mm_loadu_ps(s0 + p), x1 = _mm_loadu_ps(s0 + ld + p);
       __m128 x2 = _mm_loadu_ps(s0 + 2 * ld + p), x3 = _mm_loadu_ps(s0 + 3 * ld + p);
@@ -106,7 +131,7 @@ void transpose_pack(const float* src, int64_t ld, int64_t rows, int64_t kc, floa
     }
   }
   for (int64_t r = r4; r < rows; ++r) {
-    for (int64_t p = 0; p < kc; ++p) d[p * width + r] = src[r * ld + p];
+    for (int64_t p = p0; p < kc; ++p) d[p * width + r] = src[r * ld + p];
   }
 }
 

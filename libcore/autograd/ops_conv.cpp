@@ -16,6 +16,7 @@
 #include "libcore/autograd/conv_kernel.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
+#include "libcore/autograd/simd_transpose.hpp"
 
 namespace histpol::ag {
 namespace {
@@ -42,34 +43,14 @@ Geometry make_geometry(const Shape& x, int64_t kh, int64_t kw, int64_t sh, int64
 // therefore (kh, kw, c), and the weight is permuted to [O, KH, KW, C] to match.
 
 #if defined(__AVX512F__)
-// dst[c * ld_dst + r] = src[r * ld_src + c] (+ add[c]) for one 16 x 16 block, in registers:
-// 32-bit unpacks, 64-bit shuffles, then two rounds of 128-bit lane shuffles.
+// dst[c * ld_dst + r] = src[r * ld_src + c] (+ add[c]) for one 16 x 16 block, in registers.
 inline void transpose16(const float* src, int64_t ld_src, float* dst, int64_t ld_dst,
                         const float* add) {
-  __m512 r[16], t[16];
+  __m512 r[16];
   for (int i = 0; i < 16; ++i) r[i] = _mm512_loadu_ps(src + i * ld_src);
-  for (int i = 0; i < 16; i += 2) {
-    t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]);
-    t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
-  }
-  for (int g = 0; g < 16; g += 4) {  // r[g + j], lane L: rows g .. g + 3 of column 4L + j
-    r[g] = _mm512_shuffle_ps(t[g], t[g + 2], 0x44);
-    r[g + 1] = _mm512_shuffle_ps(t[g], t[g + 2], 0xEE);
-    r[g + 2] = _mm512_shuffle_ps(t[g + 1], t[g + 3], 0x44);
-    r[g + 3] = _mm512_shuffle_ps(t[g + 1], t[g + 3], 0xEE);
-  }
-  for (int j = 0; j < 4; ++j) {
-    const __m512 c0 = _mm512_shuffle_f32x4(r[j], r[4 + j], 0x88);
-    const __m512 c1 = _mm512_shuffle_f32x4(r[j], r[4 + j], 0xDD);
-    const __m512 c2 = _mm512_shuffle_f32x4(r[8 + j], r[12 + j], 0x88);
-    const __m512 c3 = _mm512_shuffle_f32x4(r[8 + j], r[12 + j], 0xDD);
-    t[j] = _mm512_shuffle_f32x4(c0, c2, 0x88);       // column j
-    t[8 + j] = _mm512_shuffle_f32x4(c0, c2, 0xDD);   // column 8 + j
-    t[4 + j] = _mm512_shuffle_f32x4(c1, c3, 0x88);   // column 4 + j
-    t[12 + j] = _mm512_shuffle_f32x4(c1, c3, 0xDD);  // column 12 + j
-  }
+  detail::transpose16_in_registers(r);
   for (int c = 0; c < 16; ++c) {
-    const __m512 v = add ? _mm512_add_ps(t[c], _mm512_set1_ps(add[c])) : t[c];
+    const __m512 v = add ? _mm512_add_ps(r[c], _mm512_set1_ps(add[c])) : r[c];
     _mm512_storeu_ps(dst + c * ld_dst, v);
   }
 }
