@@ -40,6 +40,8 @@ nlohmann::json TrainConfig::to_json() const {
           {"threads", threads},
           {"random_drop", random_drop},
           {"se3_augment", se3_augment},
+          {"se3_max_shift_m", se3_max_shift_m},
+          {"se3_max_yaw_deg", se3_max_yaw_deg},
           {"image_shift_px", image_shift_px}};
 }
 
@@ -71,6 +73,8 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   get("threads", c.threads);
   get("random_drop", c.random_drop);
   get("se3_augment", c.se3_augment);
+  get("se3_max_shift_m", c.se3_max_shift_m);
+  get("se3_max_yaw_deg", c.se3_max_yaw_deg);
   get("image_shift_px", c.image_shift_px);
   auto fail = [&](const std::string& key, const std::string& why) {
     throw Error("training config key '" + key + "' " + why, ErrorContext{where, {}, "train." + key, {}});
@@ -78,6 +82,8 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   if (c.steps < 1) fail("steps", "must be >= 1");
   if (c.batch_size < 1) fail("batch_size", "must be >= 1");
   if (c.image_shift_px < 0 || c.image_shift_px > 64) fail("image_shift_px", "must be in 0..64");
+  if (!(c.se3_max_shift_m >= 0 && c.se3_max_shift_m <= 1)) fail("se3_max_shift_m", "must be in 0..1 (metres)");
+  if (!(c.se3_max_yaw_deg >= 0 && c.se3_max_yaw_deg <= 180)) fail("se3_max_yaw_deg", "must be in 0..180");
   if (!(c.lr > 0)) fail("lr", "must be > 0");
   if (c.warmup_steps < 0) fail("warmup_steps", "must be >= 0");
   if (c.val_every < 1 || c.checkpoint_every < 1) fail("checkpoint_every", "and val_every must be >= 1");
@@ -169,6 +175,8 @@ std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const T
   dataset::AugmentOptions aug;
   aug.random_drop = c.random_drop;
   aug.se3 = c.se3_augment;
+  aug.max_shift_m = c.se3_max_shift_m;
+  aug.max_yaw_rad = c.se3_max_yaw_deg * M_PI / 180.0;
   aug.image_shift_px = c.image_shift_px;
   const int64_t n = ds.size(dataset::Split::kTrain);
   std::vector<dataset::Sample> samples;

@@ -36,7 +36,11 @@ struct TrainConfig {
   uint64_t seed = 233;
   int threads = 2;
   bool random_drop = true;             // the paper's async-lag augmentation (Sec. III-D)
-  bool se3_augment = false;            // cloud policies: rotation about z and xy shift
+  // Rotation about z and an xy shift of everything in the base frame (cloud, tracks, TCP poses).
+  // An image cannot move with them, so image policies learn to take positions from the tracks.
+  bool se3_augment = false;
+  double se3_max_shift_m = 0.1;        // RISE: translation U[-0.2, 0.2]; kept inside our workspace
+  double se3_max_yaw_deg = 30.0;       // RISE: rotation U[-30, 30] degrees
   int image_shift_px = 0;              // image policies: random translation by up to N px
 
   nlohmann::json to_json() const;
