@@ -16,6 +16,7 @@ add_library(histpol_perception
   containment.cpp
   support_prior.cpp
   lost_objects.cpp
+  color_model.cpp
   redetection.cpp
   occluder_motion.cpp
   track_file.cpp

@@ -28,16 +28,18 @@ void OnlineTracker::State::follow_occluding_object(ObjectState& o, const std::ve
       }
       if (2 * on_p >= covering.size()) cover = static_cast<int>(b);
     }
-  if (cover < 0) return;  // unclear this frame: the container stays what it was
-  const ObjectState& p = objects[static_cast<size_t>(cover)];
-  if (!moving_prediction(T_before[static_cast<size_t>(cover)], p.T)) {
+  if (cover >= 0 && !moving_prediction(T_before[static_cast<size_t>(cover)], objects[static_cast<size_t>(cover)].T)) {
     o.contained_frames = o.container == cover ? o.contained_frames + 1 : 1;
     o.container = cover;
+    o.in_container = rigid_inverse(objects[static_cast<size_t>(cover)].T) * o.T;
     return;
   }
-  if (o.container != cover || o.contained_frames < 3) return;
-  o.T = p.T * rigid_inverse(T_before[static_cast<size_t>(cover)]) * o.T;
-  o.contact_step = true;
+  // Once established, the object keeps its pose relative to the container, whatever covers it
+  // this frame (the hand that lifts the box covers the object inside too) and however the
+  // container's own track moves (held, carried, lost and found again).
+  if (!contained(o)) return;
+  const Eigen::Matrix4d T = objects[static_cast<size_t>(o.container)].T * o.in_container;
+  if (moving_prediction(o.T, T)) o.T = T, o.contact_step = true;
 }
 
 }  // namespace histpol::perception

@@ -36,7 +36,8 @@ std::vector<std::optional<Eigen::Vector3d>> OnlineTracker::State::occluder_motio
 void OnlineTracker::State::predict_with_occluder(ObjectState& o, const std::optional<Eigen::Vector3d>& hand, Eigen::Matrix4d& predicted) {
   o.hand_carried_before = o.hand_carried;
   o.since_release = std::min(o.since_release + 1, 1000);
-  if (!opt.occluder_hypothesis || o.attached) return;
+  // An object inside a container moves with the container, not with the hand that covers both.
+  if (!opt.occluder_hypothesis || o.attached || contained(o)) return;
   if (!hand) {
     o.hand_carried = false;
     return;

@@ -15,6 +15,12 @@ void OnlineTracker::State::follow_contacts(const std::vector<Eigen::Matrix4d>& T
   for (size_t a = 0; a < objects.size(); ++a) {
     ObjectState& o = objects[a];
     if (o.surface.points.empty()) continue;
+    // An object hidden inside a container keeps its pose in the container (containment.cpp):
+    // touching the container's walls, it would otherwise be re-placed by their motion.
+    if (contained(o)) {
+      follow_occluding_object(o, T_before);
+      continue;
+    }
     const int own = depth_support(o, o.T);
     int best_score = own + std::max<int>(opt.depth_min_support, static_cast<int>(o.surface.points.size()) / 5);
     Eigen::Matrix4d best_T, best_motion;

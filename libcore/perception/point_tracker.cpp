@@ -28,6 +28,9 @@ Eigen::Matrix4d damped(const Eigen::Matrix4d& T, double factor) {
 }  // namespace histpol::perception::detail
 
 namespace histpol::perception {
+namespace {
+constexpr double kMaxSink_m = 0.015;
+}  // namespace
 using detail::damped;
 using detail::depth_at;
 using detail::ObjectState;
@@ -219,6 +222,16 @@ void OnlineTracker::State::update_3d(ObjectState& o, const std::vector<cv::Point
       inlier[j] = (geometry::transform_point(T_new, model[j]) - observed[j]).norm() < opt.inlier_m;
     const double step = (geometry::transform_point(T_new, o.model[0]) - geometry::transform_point(o.T, o.model[0])).norm();
     fitted = step < opt.max_step_m;
+    // Nothing sinks into the table: a fit that puts an object resting on it well below its
+    // resting height matched its front face to the table plane.
+    if (fitted && opt.support_prior && o.on_table && detail::lowest_z(o, T_new) < o.rest_z - kMaxSink_m) fitted = false;
+    // An object of distinctive colour is where the depth confirms it on pixels of its colour: a
+    // fit whose confirmed points show other colours matched what lies where it was (the table
+    // under a toy the hand has lifted).
+    if (fitted && opt.color_redetect && o.color.distinctive()) {
+      const auto [supported, colored] = color_support(o, T_new, f);
+      if (supported >= opt.depth_min_support && 10 * colored < 3 * supported) fitted = false;
+    }
   }
   bool carried = false;
   if (!fitted && ((o.attached && tcp_moved) || o.hand_step)) {
@@ -356,6 +369,7 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
   State& s = *s_;
   s.objects.clear();
   s.frames = 1;
+  s.color_grid_frame = -1;
   if (f.color_bgr.cols != s.cam.width || f.color_bgr.rows != s.cam.height)
     throw Error("frame size differs from the camera's", ErrorContext{"", 0, "color", {}});
   if (s.opt.kind == TrackerKind::kEndEffector) {
@@ -395,6 +409,7 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
       const DepthView view{f.depth, s.depth_scale, s.cam, f.T_base_cam, rigid_inverse(f.T_base_cam)};
       o.surface = build_surface_model(q.mask, view, s.opt.surface_points);
     }
+    if (s.opt.kind == TrackerKind::k3d && s.opt.color_redetect) o.color = ColorModel(s.color_frame(f), q.mask, s.color_options);
     if (s.opt.kind == TrackerKind::k3d && s.opt.redetect_every > 0) {
       const DepthView view{f.depth, s.depth_scale, s.cam, f.T_base_cam, rigid_inverse(f.T_base_cam)};
       o.appearance = s.redetector.describe(gray, q.mask, view);
@@ -528,6 +543,8 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
       s.update_3d(o, tracked, good, followed, f, predicted[k], (static_cast<uint64_t>(s.frames) << 16) ^ k,
                   static_cast<double>(hidden) / std::max<size_t>(1, n));
       if (s.opt.keyframe_anchoring) s.anchor_to_keyframe(o, cur, f);
+      if (s.opt.color_redetect && o.color.distinctive() && o.lost_frames >= 1 && s.redetect_by_color(o, f)) continue;
+      if (s.opt.depth_search && s.search_by_depth(o, f)) continue;
       if (s.opt.redetect_every > 0 && o.lost_frames >= 2 && s.frames % s.opt.redetect_every == 0)
         s.redetect(o, cur[0], f, (static_cast<uint64_t>(s.frames) << 20) ^ (k + 7));
       continue;
@@ -543,6 +560,7 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
   if (s.opt.kind == TrackerKind::k3d && s.opt.contact_motion) s.follow_contacts(T_before, f);
   if (s.opt.kind == TrackerKind::k3d)
     for (ObjectState& o : s.objects) s.settle(o), o.contact_step = false;
+  if (s.opt.kind == TrackerKind::k3d && s.opt.color_redetect) s.update_color_scene(f);
   if (s.opt.kind == TrackerKind::k3d && s.opt.occluder_hypothesis)
     for (ObjectState& o : s.objects) o.occluder = occluder_pixels(o.surface, o.T, view, s.occluder_options());
   s.prev_pyramid = cur;

@@ -57,6 +57,9 @@ nlohmann::json tracker_config_json(const TrackStageOptions& o) {
       {"gripper_reach_m", t.gripper_reach_m},
       {"contact_motion", t.contact_motion},
       {"contact_m", t.contact_m},
+      {"color_redetect", t.color_redetect},
+      {"depth_search", t.depth_search},
+      {"depth_search_m", t.depth_search_m},
       {"loss", t.fit.loss == RigidFitOptions::Loss::kHuber ? "huber" : "cauchy"},
       {"loss_scale_m", t.fit.loss_scale_m},
       {"camera", o.camera},
@@ -362,6 +365,9 @@ perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
   t.gripper_reach_m = j.value("gripper_reach_m", t.gripper_reach_m);
   t.contact_motion = j.value("contact_motion", false);
   t.contact_m = j.value("contact_m", t.contact_m);
+  t.color_redetect = j.value("color_redetect", false);
+  t.depth_search = j.value("depth_search", false);
+  t.depth_search_m = j.value("depth_search_m", t.depth_search_m);
   t.fit.loss = j.value("loss", std::string("huber")) == "cauchy" ? perception::RigidFitOptions::Loss::kCauchy
                                                                  : perception::RigidFitOptions::Loss::kHuber;
   t.fit.loss_scale_m = j.value("loss_scale_m", t.fit.loss_scale_m);

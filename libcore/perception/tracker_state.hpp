@@ -13,6 +13,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "libcore/perception/color_model.hpp"
 #include "libcore/perception/depth_fit.hpp"
 #include "libcore/perception/occluder_motion.hpp"
 #include "libcore/perception/point_tracker.hpp"
@@ -36,6 +37,7 @@ struct ObjectState {
   std::vector<cv::Point2f> key_px;
   std::vector<uint8_t> key_valid;
   ObjectAppearance appearance;  // for re-detection
+  ColorModel color;             // for re-detection by colour (only if the colour is distinctive)
   bool has_twin = false;        // another object looks the same (identical boxes)
   SurfaceModel surface;  // dense first-frame surface for depth scoring and ICP
   // Held by the gripper: it moved with the end effector in the last frames, so it keeps moving
@@ -51,6 +53,7 @@ struct ObjectState {
   int since_release = 1000;          // frames since the hand let go of it (and it was lost)
   int container = -1;                // the object it is hidden inside (follow_occluding_object)
   int contained_frames = 0;
+  Eigen::Matrix4d in_container = Eigen::Matrix4d::Identity();  // its pose in the container's frame
   bool contact_step = false;  // moved with a touching object this frame
   // Support: an object that started on the table and is not carried rests on it (gravity along
   // the base frame's -z), which fixes what neither Lucas-Kanade nor the depth sees.
@@ -60,6 +63,13 @@ struct ObjectState {
 };
 
 inline double depth_at(const cv::Mat& depth, double u, double v, double scale) { return median_depth_m(depth, u, v, scale); }
+
+// The lowest point (base z) of the object's surface at pose T.
+inline double lowest_z(const ObjectState& o, const Eigen::Matrix4d& T) {
+  double z = 1e9;
+  for (const Eigen::Vector3d& m : o.surface.points) z = std::min(z, T.block<1, 3>(2, 0).dot(m) + T(2, 3));
+  return z;
+}
 
 // Scales a rigid motion towards the identity (translation and rotation angle by `factor`).
 Eigen::Matrix4d damped(const Eigen::Matrix4d& T, double factor);
@@ -135,10 +145,20 @@ struct OnlineTracker::State {
   void follow_contacts(const std::vector<Eigen::Matrix4d>& T_before, const TrackerFrame& f);
   // containment.cpp
   void follow_occluding_object(ObjectState& o, const std::vector<Eigen::Matrix4d>& T_before);
+  // Lost inside a container that held still around it for a few frames.
+  static bool contained(const ObjectState& o) { return o.lost_frames > 0 && o.container >= 0 && o.contained_frames >= 3; }
   // support_prior.cpp
   void settle(ObjectState& o);
   // lost_objects.cpp
   void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed);
+  bool redetect_by_color(ObjectState& o, const TrackerFrame& f);
+  bool search_by_depth(ObjectState& o, const TrackerFrame& f);
+  std::pair<int, int> color_support(const ObjectState& o, const Eigen::Matrix4d& T, const TrackerFrame& f);  // (depth-confirmed, of those coloured)
+  void update_color_scene(const TrackerFrame& f);
+  const cv::Mat& color_frame(const TrackerFrame& f);  // this frame's colour grid, computed once
+  ColorModelOptions color_options;
+  cv::Mat color_grid_cache;
+  int color_grid_frame = -1;
   cv::Mat explained_pixels(const ObjectState& self, const TrackerFrame& f) const;
   Redetector redetector;
 };

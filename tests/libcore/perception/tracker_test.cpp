@@ -20,11 +20,14 @@ struct RunResult {
   std::vector<FrameTracks> frames;
 };
 
-// `held`: the plate is in the gripper (the TCP pose follows it); `gripper`: the tracker uses it.
-RunResult run(TrackerKind kind, const test::SyntheticScene& scene, bool held = false, bool gripper = true) {
+// `held`: the plate is in the gripper (the TCP pose follows it); `gripper`: the tracker uses it;
+// `depth_search`: a lost object that left its pose is searched for nearby on the depth.
+RunResult run(TrackerKind kind, const test::SyntheticScene& scene, bool held = false, bool gripper = true,
+              bool depth_search = true) {
   TrackerOptions opt;
   opt.kind = kind;
   opt.gripper_hypothesis = gripper;
+  opt.depth_search = depth_search;
   OnlineTracker tracker(opt, scene.camera(), 1000.0);
   cv::Mat color, depth, mask;
   scene.render(0, color, depth, &mask);
@@ -70,11 +73,12 @@ TEST(Tracker, FollowsAMovingObjectThroughAnOcclusionAndReacquiresIt) {
 
 TEST(Tracker, HeldObjectFollowsTheGripperThroughJerkyMotion) {
   // The plate jerks back and forth (constant velocity mispredicts every frame) and is covered:
-  // held in the gripper, the end effector's motion carries its prediction.
+  // held in the gripper, the end effector's motion carries its prediction. (The depth search
+  // for departed objects also finds it, a frame late; it is off here to isolate the prediction.)
   test::SyntheticScene scene;
   scene.shake_m = 0.03;
-  const RunResult with = run(TrackerKind::k3d, scene, true, true);
-  const RunResult without = run(TrackerKind::k3d, scene, true, false);
+  const RunResult with = run(TrackerKind::k3d, scene, true, true, false);
+  const RunResult without = run(TrackerKind::k3d, scene, true, false, false);
   EXPECT_GE(with.within_2cm, 0.9) << "without the gripper's motion: " << without.within_2cm;
   EXPECT_GT(with.within_2cm, without.within_2cm + 0.3);
 }
