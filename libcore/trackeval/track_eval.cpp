@@ -1,6 +1,7 @@
 // Re-renders ground truth frame by frame and scores every tracked point.
 #include "libcore/trackeval/track_eval.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "formats/store/store.hpp"
@@ -15,7 +16,67 @@ namespace fs = std::filesystem;
 namespace {
 constexpr double kPixelThresholds[5] = {1, 2, 4, 8, 16};
 constexpr double kCmThresholds[3] = {0.01, 0.02, 0.04};
+
+// The mean of object n's K tracked points at frame t (base frame).
+Eigen::Vector3d track_mean(const perception::TrackSet& tracks, int n, int t) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (int k = 0; k < tracks.points_per_object; ++k) {
+    const size_t i = tracks.index(n, k, t);
+    sum += Eigen::Vector3d(tracks.points[i * 3], tracks.points[i * 3 + 1], tracks.points[i * 3 + 2]);
+  }
+  return sum / std::max(1, tracks.points_per_object);
+}
+
+// Index (into `candidates`) of the position nearest `p` in the base-frame xy plane.
+size_t nearest_xy(const Eigen::Vector3d& p, const std::vector<Eigen::Vector3d>& candidates) {
+  size_t best = 0;
+  for (size_t i = 1; i < candidates.size(); ++i)
+    if ((candidates[i] - p).head<2>().norm() < (candidates[best] - p).head<2>().norm()) best = i;
+  return best;
+}
+
+// The containment check of one episode; episodes = 0 when it has no tracked toy or < 2 boxes.
+ContainmentCounts check_containment(const perception::TrackSet& tracks, const sim::GroundTruthEpisode& gt,
+                                    const std::string& episode) {
+  ContainmentCounts c;
+  const auto toy_track = std::find(tracks.objects.begin(), tracks.objects.end(), "toy");
+  const int toy = gt.find("toy");
+  if (toy_track == tracks.objects.end() || toy < 0 || tracks.frames == 0) return c;
+  std::vector<int> boxes;
+  for (int i = 0; i < gt.num_objects(); ++i)
+    if (gt.object(i).name.rfind("box_", 0) == 0) boxes.push_back(i);
+  if (boxes.size() < 2) return c;
+  const int t = tracks.robot_start_index > 0 ? static_cast<int>(std::min<int64_t>(tracks.robot_start_index, tracks.frames - 1))
+                                             : tracks.frames - 1;
+  std::vector<Eigen::Vector3d> true_boxes, box_tracks;
+  bool all_boxes_tracked = true;
+  for (int b : boxes) {
+    true_boxes.push_back(gt.object_pose(t, b).translation());
+    const auto it = std::find(tracks.objects.begin(), tracks.objects.end(), gt.object(b).name);
+    if (it == tracks.objects.end()) all_boxes_tracked = false;
+    else box_tracks.push_back(track_mean(tracks, static_cast<int>(it - tracks.objects.begin()), t));
+  }
+  const size_t holder = nearest_xy(gt.object_pose(t, toy).translation(), true_boxes);
+  const Eigen::Vector3d tracked_toy = track_mean(tracks, static_cast<int>(toy_track - tracks.objects.begin()), t);
+  c.episodes = 1;
+  c.toy_in_correct_box = nearest_xy(tracked_toy, true_boxes) == holder;
+  c.toy_at_correct_box_track = c.toy_in_correct_box && all_boxes_tracked && nearest_xy(tracked_toy, box_tracks) == holder;
+  if (!c.toy_in_correct_box) c.wrong.push_back(episode);
+  return c;
+}
 }  // namespace
+
+void ContainmentCounts::add(const ContainmentCounts& o) {
+  episodes += o.episodes;
+  toy_in_correct_box += o.toy_in_correct_box;
+  toy_at_correct_box_track += o.toy_at_correct_box_track;
+  wrong.insert(wrong.end(), o.wrong.begin(), o.wrong.end());
+}
+
+nlohmann::json ContainmentCounts::to_json() const {
+  return {{"episodes", episodes}, {"toy_in_correct_box", toy_in_correct_box},
+          {"toy_at_correct_box_track", toy_at_correct_box_track}, {"wrong_episodes", wrong}};
+}
 
 void Counts::add(const Counts& o) {
   frames_points += o.frames_points;
@@ -56,6 +117,7 @@ nlohmann::json EvalReport::to_json() const {
   j["total"] = Metrics::from(total).to_json();
   for (const auto& [k, c] : by_task) j["by_task"][k] = Metrics::from(c).to_json();
   for (const auto& [k, c] : by_object) j["by_object"][k] = Metrics::from(c).to_json();
+  for (const auto& [k, c] : containment) j["containment"][k] = c.to_json();
   return j;
 }
 
@@ -125,6 +187,7 @@ EvalReport evaluate_tracks(const EvalOptions& o) {
           report.by_object[id.key].add(c);
         }
     }
+    if (const ContainmentCounts c = check_containment(tracks, gt, name); c.episodes > 0) report.containment[ep.meta().task].add(c);
     report.by_task[ep.meta().task].add(episode);
     report.total.add(episode);
     ++report.episodes;

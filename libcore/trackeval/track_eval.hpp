@@ -7,6 +7,8 @@
 // depth-adaptive thresholds delta * z / sqrt(fx fy), delta in {1, 2, 4, 8, 16} px at a 256-px
 // short side and no scale alignment (depth is metric); and the fraction of GT-visible points
 // within 1, 2 and 4 cm.
+// Containment (the Guess tasks' decision): at the robot's start, does the toy's track end nearest
+// the box that truly holds it?
 #pragma once
 
 #include <filesystem>
@@ -37,6 +39,18 @@ struct Metrics {
   nlohmann::json to_json() const;
 };
 
+// Episodes with a "toy" and at least two "box_*" objects, at the robot's start frame
+// (robot_start_index; the last frame when there is none). The toy's tracked position is the mean
+// of its K points; the box holding it is the one whose true base-frame xy is nearest the toy's.
+struct ContainmentCounts {
+  int episodes = 0;
+  int toy_in_correct_box = 0;         // the toy's track is nearest (xy) the true position of its box
+  int toy_at_correct_box_track = 0;   // ... and nearest the track of that box among the box tracks
+  std::vector<std::string> wrong;     // episodes failing toy_in_correct_box
+  void add(const ContainmentCounts& other);
+  nlohmann::json to_json() const;
+};
+
 struct EvalOptions {
   std::filesystem::path store;
   std::string variant = "3d";
@@ -50,6 +64,7 @@ struct EvalReport {
   Counts total;
   int episodes = 0;
   int untracked_points = 0;  // first-frame pixel not on an object (e.g. auto clusters of the scene)
+  std::map<std::string, ContainmentCounts> containment;  // by task; only tasks with a toy and boxes
   nlohmann::json to_json() const;
 };
 

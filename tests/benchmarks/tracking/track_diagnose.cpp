@@ -52,6 +52,9 @@ bool parse_option(perception::TrackerOptions& o, const std::string& kv) {
   else if (k == "max_fall_m") o.max_fall_m = v;
   else if (k == "occluder") o.occluder_hypothesis = v != 0;
   else if (k == "contact_m") o.contact_m = v;
+  else if (k == "color") o.color_redetect = v != 0;
+  else if (k == "depth_search") o.depth_search = v != 0;
+  else if (k == "depth_search_m") o.depth_search_m = v;
   else return false;
   return true;
 }
@@ -81,6 +84,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> names = st.episode_names();
   if (argc > 2 && std::string(argv[2]) != "all") names = {argv[2]};
   int64_t all_visible = 0, all_ok = 0;
+  int containment_ok = 0, containment_n = 0;
   for (const std::string& name : names) {
     const store::Episode ep = st.episode(name);
     const std::string serial = ep.meta().cameras.front().serial;
@@ -102,6 +106,7 @@ int main(int argc, char** argv) {
       }
     std::vector<std::string> line(static_cast<size_t>(N));
     std::vector<int64_t> visible(static_cast<size_t>(N)), ok(static_cast<size_t>(N));
+    std::string containment;
     for (int t = 0; t < T; ++t) {
       const cv::Mat color = ep.color(serial, t), depth = t == 0 ? depth0 : ep.depth(serial, t);
       const perception::TrackerFrame f{color, depth, ep.T_base_cam(serial, t), ep.tcp_pose(t)};
@@ -129,18 +134,20 @@ int main(int argc, char** argv) {
           ++vis;
           bad += (out.points_base[static_cast<size_t>(n)][k] - truth.p_base).norm() >= 0.02;
         }
-        if (!focus.empty() && queries[static_cast<size_t>(n)].name == focus && vis > 0) {
-          // Mean error of the visible points (cm) and its base-frame direction, per frame.
+        if (!focus.empty() && queries[static_cast<size_t>(n)].name == focus) {
+          // Mean error (cm) and its base-frame direction, per frame: of the visible points, or of
+          // all points while none is visible ("hidden": where the track says the object is).
           Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+          int used = 0;
           for (size_t k = 0; k < ids[static_cast<size_t>(n)].size(); ++k) {
             const auto& [object, local] = ids[static_cast<size_t>(n)][k];
             if (object < 0) continue;
             const sim::PointState truth = gt.point_state(t, object, local);
-            if (truth.visible) mean += out.points_base[static_cast<size_t>(n)][k] - truth.p_base;
+            if (truth.visible || vis == 0) mean += out.points_base[static_cast<size_t>(n)][k] - truth.p_base, ++used;
           }
-          mean *= 100.0 / vis;
-          std::printf("  %s #%d err %.1f cm (x %.1f y %.1f z %.1f) shown %d/%d\n", focus.c_str(), t, mean.norm(), mean.x(),
-                      mean.y(), mean.z(), pred_vis, vis);
+          mean *= 100.0 / std::max(1, used);
+          std::printf("  %s #%d err %.1f cm (x %.1f y %.1f z %.1f) shown %d/%d%s\n", focus.c_str(), t, mean.norm(), mean.x(),
+                      mean.y(), mean.z(), pred_vis, vis, vis == 0 ? " hidden" : "");
         }
         visible[static_cast<size_t>(n)] += vis;
         ok[static_cast<size_t>(n)] += vis - bad;
@@ -150,13 +157,34 @@ int main(int argc, char** argv) {
         if (t % 10 == 0) line[static_cast<size_t>(n)] += '|';
         line[static_cast<size_t>(n)] += c;
       }
+      if (t == std::min<int64_t>(ep.meta().robot_start_index, T - 1) && gt.find("toy") >= 0) {
+        // Containment at the robot's start (as track-eval's toy_in_correct_box): which box the
+        // toy's track ends nearest, against the box that holds it.
+        int toy_track = -1;
+        for (int n = 0; n < N; ++n) toy_track = queries[static_cast<size_t>(n)].name == "toy" ? n : toy_track;
+        Eigen::Vector3d toy = Eigen::Vector3d::Zero();
+        for (const Eigen::Vector3d& p : out.points_base[static_cast<size_t>(toy_track)]) toy += p / out.points_base[static_cast<size_t>(toy_track)].size();
+        const Eigen::Vector3d truth = gt.object_pose(t, gt.find("toy")).translation();
+        int holder = -1, nearest = -1;
+        double holder_d = 1e9, nearest_d = 1e9;
+        for (int b = 0; b < gt.num_objects(); ++b) {
+          if (gt.object(b).name.rfind("box_", 0) != 0) continue;
+          const Eigen::Vector3d c = gt.object_pose(t, b).translation();
+          if ((c - truth).head<2>().norm() < holder_d) holder_d = (c - truth).head<2>().norm(), holder = b;
+          if ((c - toy).head<2>().norm() < nearest_d) nearest_d = (c - toy).head<2>().norm(), nearest = b;
+        }
+        containment = holder == nearest ? "toy in correct box" : "toy in WRONG box";
+        containment += " (off " + std::to_string(static_cast<int>(100 * (toy - truth).head<2>().norm())) + " cm)";
+      }
       if (dumping) {
         cv::putText(canvas, name + " #" + std::to_string(t), {5, 16}, cv::FONT_HERSHEY_SIMPLEX, 0.5, {255, 255, 255});
         cv::imwrite(dump + "/" + name + "_" + std::to_string(t) + ".png", canvas);
       }
     }
-    std::printf("%s %s (%d frames, robot from %lld)\n", ep.meta().task.c_str(), name.c_str(), T,
-                static_cast<long long>(ep.meta().robot_start_index));
+    std::printf("%s %s (%d frames, robot from %lld) %s\n", ep.meta().task.c_str(), name.c_str(), T,
+                static_cast<long long>(ep.meta().robot_start_index), containment.c_str());
+    containment_ok += containment.rfind("toy in correct", 0) == 0;
+    containment_n += !containment.empty();
     for (int n = 0; n < N; ++n) {
       all_visible += visible[static_cast<size_t>(n)];
       all_ok += ok[static_cast<size_t>(n)];
@@ -166,5 +194,6 @@ int main(int argc, char** argv) {
     }
   }
   std::printf("total within 2 cm: %.1f%%\n", 100.0 * all_ok / std::max<int64_t>(1, all_visible));
+  if (containment_n > 0) std::printf("toy in correct box: %d of %d\n", containment_ok, containment_n);
   return 0;
 }

@@ -1,0 +1,90 @@
+// Containment on guess_hard: the toy's track, at the robot's start, ends nearest the box that
+// holds it — exactly so for oracle tracks, and for the 3D tracker on a full-size episode in which
+// the hand hides the toy, drops it into a box, closes it and shuffles the boxes (seed 9 of the
+// 50-episode measurement in docs/results.md; the tracker must carry the toy into its box by its
+// colour and keep it there through the shuffle).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "formats/ingest/ingest.hpp"
+#include "libcore/perception/track_stage.hpp"
+#include "libcore/sim/record.hpp"
+#include "libcore/trackeval/oracle_tracks.hpp"
+#include "libcore/trackeval/track_eval.hpp"
+
+namespace histpol::trackeval {
+namespace {
+namespace fs = std::filesystem;
+
+// Removes the recording and store when the test program exits.
+struct Scratch {
+  fs::path root = fs::temp_directory_path() / ("histpol_containment_" + std::to_string(::getpid()));
+  ~Scratch() { fs::remove_all(root); }
+};
+
+const fs::path& guess_hard_store() {
+  static const Scratch scratch;
+  static const fs::path store = [] {
+    const fs::path& root = scratch.root;
+    fs::remove_all(root);
+    sim::RecordOptions r;
+    r.task = "guess_hard";
+    r.episodes = 1;
+    r.seed = 9;
+    r.depth_noise = true;
+    r.threads = 1;
+    r.out = root / "rec";
+    sim::record(r);
+    ingest::IngestOptions io;
+    io.source = root / "rec";
+    io.out = root / "store";
+    io.progress = false;
+    ingest::run_ingest(io);
+    fs::remove_all(root / "rec" / "train");  // the store has the frames; the ground truth stays
+    perception::TrackStageOptions to;
+    to.store = io.out;
+    to.jobs = 1;
+    to.progress = false;
+    perception::run_track_stage(to);
+    OracleOptions oracle;
+    oracle.store = io.out;
+    write_oracle_tracks(oracle);
+    return io.out;
+  }();
+  return store;
+}
+
+EvalReport evaluate(const std::string& variant) {
+  EvalOptions e;
+  e.store = guess_hard_store();
+  e.variant = variant;
+  return evaluate_tracks(e);
+}
+
+TEST(Containment, OracleToyTrackEndsInTheBoxThatHoldsIt) {
+  const EvalReport r = evaluate("gt");
+  ASSERT_EQ(r.containment.count("guess_hard"), 1u);
+  const ContainmentCounts& c = r.containment.at("guess_hard");
+  EXPECT_EQ(c.episodes, 1);
+  EXPECT_EQ(c.toy_in_correct_box, 1);
+  EXPECT_EQ(c.toy_at_correct_box_track, 1);
+  EXPECT_TRUE(c.wrong.empty());
+  EXPECT_EQ(r.to_json()["containment"]["guess_hard"]["toy_in_correct_box"], 1);
+}
+
+TEST(Containment, TrackerCarriesTheToyIntoItsBoxAndThroughTheShuffle) {
+  const EvalReport r = evaluate("3d");
+  const ContainmentCounts& c = r.containment.at("guess_hard");
+  EXPECT_EQ(c.toy_in_correct_box, 1);
+  // The toy is seen again when the robot opens its box: its points are within 2 cm there too.
+  const double toy = Metrics::from(r.by_object.at("guess_hard/toy")).within_2cm, all = Metrics::from(r.total).within_2cm;
+  EXPECT_GE(toy, 0.9);
+  EXPECT_GE(all, 0.7);
+  std::printf("guess_hard seed 9: toy %.1f %%, all objects %.1f %% within 2 cm\n", 100 * toy, 100 * all);
+}
+
+}  // namespace
+}  // namespace histpol::trackeval
