@@ -7,8 +7,9 @@
 #             HistACT on oracle tracks bounds what a perfect tracker would give.
 #   Result 2: asynchronous tracking with and without random-drop augmentation (paper Table III).
 # Usage: bash scripts/experiment_policies.sh [OUT]
-#   env: TASKS, DEMOS (50), STEPS (3000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 0),
-#        FIT (histpol dataset --fit-workspace margin in m; empty: the fixed RISE box),
+#   env: TASKS, DEMOS (50), STEPS (8000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 4),
+#        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
+#        SE3 (history-aware policies: se3_augment's xy shift in m, 0.1, no rotation; 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
 #        (default "act hist_act hist_act_nodrop hist_act_oracle")
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
@@ -18,14 +19,16 @@ cd "$(dirname "$0")/.."
 out=${1:-out/experiment}
 tasks=${TASKS:-"add_salt three_scoop swap_hard guess_hard"}
 demos=${DEMOS:-50}
-steps=${STEPS:-3000}
+steps=${STEPS:-8000}
 trials=${TRIALS:-20}
 lr=${LR:-5e-4}
-shift_px=${SHIFT:-0}
+shift_px=${SHIFT:-4}
+se3=${SE3:-0.1}
 threads=${THREADS:-1}
 parallel=${PARALLEL:-2}
 policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
-fit=${FIT:+--fit-workspace $FIT}
+fit_m=${FIT-0.05}
+fit=${fit_m:+--fit-workspace $fit_m}
 histpol=build/bin/histpol
 [ -x "$histpol" ] || bash scripts/build.sh
 mkdir -p "$out"
@@ -46,23 +49,32 @@ for task in $tasks; do
     "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 $fit --quiet
   fi
   "$histpol" track-eval "$d/store" --json > "$d/track_eval_3d.json"
-  printf '{"train": {"lr": %s, "image_shift_px": %s}}\n' "$lr" "$shift_px" > "$d/train_config.json"
-  train() {  # name, dataset, extra flags...
-    local name=$1 ds=$2; shift 2
+  # ACT: no tracks, so no SE(3) augmentation (its image cannot move with the actions). The
+  # history-aware policies shift tracks, proprioception and actions together in xy, so they take
+  # positions from the object tokens (docs/policies.md, "Augmentation").
+  printf '{"train": {"lr": %s, "image_shift_px": %s}}\n' "$lr" "$shift_px" > "$d/train_config_act.json"
+  if [ "$se3" != 0 ]; then
+    printf '{"train": {"lr": %s, "image_shift_px": %s, "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0}}\n' \
+      "$lr" "$shift_px" "$se3" > "$d/train_config.json"
+  else
+    cp "$d/train_config_act.json" "$d/train_config.json"
+  fi
+  train() {  # name, dataset, config, extra flags...
+    local name=$1 ds=$2 config=$3; shift 3
     if [ ! -f "$d/bundle_$name/bundle.json" ]; then
       if [ -f "$d/run_$name/checkpoint.safetensors" ]; then resume=--resume; else resume=; fi
       /usr/bin/time -o "$d/time_$name.txt" -f "$name train wall %e s" "$histpol" train "$d/$ds" --out "$d/run_$name" \
-        --steps "$steps" --threads "$threads" --config "$d/train_config.json" $resume "$@" --quiet
+        --steps "$steps" --threads "$threads" --config "$d/$config" $resume "$@" --quiet
       "$histpol" export "$d/run_$name" --out "$d/bundle_$name"
     fi
   }
   running=0
   for name in $policies; do
     case $name in
-      act) train act ds --policy act & ;;
-      hist_act) train hist_act ds --policy hist-act & ;;
-      hist_act_nodrop) train hist_act_nodrop ds --policy hist-act --no-drop & ;;
-      hist_act_oracle) train hist_act_oracle ds_oracle --policy hist-act & ;;
+      act) train act ds train_config_act.json --policy act & ;;
+      hist_act) train hist_act ds train_config.json --policy hist-act & ;;
+      hist_act_nodrop) train hist_act_nodrop ds train_config.json --policy hist-act --no-drop & ;;
+      hist_act_oracle) train hist_act_oracle ds_oracle train_config.json --policy hist-act & ;;
       *) echo "unknown policy $name" >&2; exit 2 ;;
     esac
     running=$((running + 1))
@@ -70,6 +82,12 @@ for task in $tasks; do
   done
   wait
   cat "$d"/time_*.txt > "$d/train_times.txt" 2>/dev/null || true
+  # Open-loop errors on the held-out episodes (mm / deg), next to the closed-loop trials.
+  for name in $policies; do
+    ds=ds; [ "$name" = hist_act_oracle ] && ds=ds_oracle
+    [ -f "$d/bundle_$name/bundle.json" ] && "$histpol" evaluate "$d/bundle_$name" --dataset "$d/$ds" --quiet --json \
+      > "$d/reports/evaluate_$name.json"
+  done
   deploy() {  # bundle, tracking, label
     [ -f "$d/bundle_$1/bundle.json" ] || return 0
     [ -f "$d/reports/$3.json" ] || "$histpol" deploy "$d/bundle_$1" --robot "sim:$task" --trials "$trials" \
