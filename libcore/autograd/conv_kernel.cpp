@@ -32,9 +32,10 @@ ConvPath g_conv_path = [] {
   return ConvPath::kAuto;
 }();
 
-// kAuto's cut: on the benchmark CNN (docs/benchmarks.md) the 3-channel stem (k = 27) is ~1.5x
-// faster direct, while the deeper layers (k >= 288) are 10-30% slower than NHWC im2col, whose
-// GEMM reads C-long contiguous runs in place where the direct packer gathers strided pixels.
+// kAuto's cut: on the benchmark CNN (docs/benchmarks.md) the 3-channel stem (k = 27) is faster
+// direct, while the deeper layers (k >= 288) are 20-45% slower direct than NHWC (im2col or the
+// NHWC implicit GEMM), whose packers copy C-long contiguous runs where the direct packer
+// gathers strided pixels; they run the NHWC kernels of conv_nhwc.cpp.
 constexpr int64_t kAutoDirectMaxK = 64;
 
 constexpr int64_t kMR = kSgemmMR, kNR = kSgemmNR;

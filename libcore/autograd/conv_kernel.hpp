@@ -1,7 +1,9 @@
-// Direct float32 convolution on NCHW tensors, as implicit GEMMs: the GEMM's packing routines
-// read the image and the NCHW gradients in place (im2col happens inside the L1/L2-sized packed
-// panels), so no im2col matrix, col2im matrix or layout transpose exists in memory. ops_conv.cpp
-// uses it for float32 when the GEMM kernel is built (AVX-512), and im2col + GEMM otherwise.
+// float32 convolutions as implicit GEMMs, in two layouts. The direct kernels work on the NCHW
+// tensors: the GEMM's packing routines read the image and the NCHW gradients in place (im2col
+// happens inside the L1/L2-sized packed panels), so no im2col matrix, col2im matrix or layout
+// transpose exists in memory. The NHWC kernels (below) gather the im2col rows from a
+// channels-last copy of the image instead. ops_conv.cpp uses them for float32 when the GEMM
+// kernel is built (AVX-512), and im2col + GEMM otherwise.
 #pragma once
 
 #include <cstdint>
