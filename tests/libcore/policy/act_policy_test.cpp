@@ -7,49 +7,17 @@
 #include "libcore/nn/init.hpp"
 #include "libcore/optim/optim.hpp"
 #include "libcore/policy/act_policy.hpp"
+#include "tests/libcore/policy/policy_fixtures.hpp"
 
 namespace histpol::policy {
 namespace {
 
-PolicyConfig small_config(const std::string& name) {
-  PolicyConfig c;
-  c.policy = name;
-  c.horizon = 4;
-  c.image_width = 32;
-  c.image_height = 24;
-  c.num_objects = 2;
-  c.points_per_object = 3;
-  c.d_model = 32;
-  c.heads = 4;
-  c.encoder_layers = 1;
-  c.decoder_layers = 1;
-  c.ffn = 64;
-  c.dropout = 0.0;
-  c.cnn_channels = {8, 16};
-  c.track.dim = 16;
-  c.track.heads = 2;
-  c.track.ffn = 32;
-  return c;
-}
+PolicyConfig small_config(const std::string& name) { return test::small_config(name, 4); }
 
-// The same image and proprioception; object 0 moved left (sign -1) or right (+1) in the past,
-// over `history` frames. The target chunk is sign * 0.5 everywhere.
+// The target chunk is sign * 0.5 everywhere.
 dataset::Sample ambiguous_sample(const PolicyConfig& c, float sign, int history) {
-  dataset::Sample s;
-  s.image = cv::Mat(c.image_height, c.image_width, CV_8UC3, cv::Scalar(90, 120, 200));
-  s.proprio.assign(10, 0.1f);
+  dataset::Sample s = test::ambiguous_observation(c, sign, history);
   s.actions.assign(static_cast<size_t>(c.horizon) * 10, 0.5f * sign);
-  s.num_objects = c.num_objects;
-  s.points_per_object = c.points_per_object;
-  s.history = history;
-  for (int n = 0; n < c.num_objects; ++n)
-    for (int k = 0; k < c.points_per_object; ++k)
-      for (int f = 0; f < history; ++f) {
-        const float x = n == 0 && f > history / 3 ? 0.4f * sign : 0.f;  // moved, then stood still
-        s.tracks.insert(s.tracks.end(), {x, 0.01f * k, 0.f});
-        s.track_visible.push_back(1);
-      }
-  s.track_position.assign(static_cast<size_t>(c.num_objects) * c.points_per_object * 3, 0.f);  // now identical
   return s;
 }
 

@@ -8,60 +8,19 @@
 #include "libcore/nn/init.hpp"
 #include "libcore/optim/optim.hpp"
 #include "libcore/policy/diffusion_policy.hpp"
+#include "tests/libcore/policy/policy_fixtures.hpp"
 
 namespace histpol::policy {
 namespace {
 
-PolicyConfig small_config(const std::string& name) {
-  PolicyConfig c;
-  c.policy = name;
-  c.obs = name.find("rise") != std::string::npos ? "cloud" : "image";
-  c.horizon = 8;
-  c.image_width = 32;
-  c.image_height = 24;
-  c.num_objects = 2;
-  c.points_per_object = 3;
-  c.d_model = 32;
-  c.heads = 4;
-  c.encoder_layers = 1;
-  c.ffn = 64;
-  c.dropout = 0.0;
-  c.cnn_channels = {8, 16};
-  c.track.dim = 16;
-  c.track.heads = 2;
-  c.track.ffn = 32;
-  c.diffusion_hidden = 128;
-  c.diffusion_inference_steps = 10;
-  c.max_cloud_tokens = 16;
-  return c;
-}
+PolicyConfig small_config(const std::string& name) { return test::small_config(name, 8); }
 
-// The same observation and proprioception; object 0 moved left (sign -1) or right (+1) in the
-// past, over `history` frames. The target chunk is sign * 0.5 everywhere.
+// Only the gripper channel differs, so the noisy chunk hides its mode until late in denoising:
+// the denoiser must read the condition (a chunk that differed everywhere would reveal it).
 dataset::Sample ambiguous_sample(const PolicyConfig& c, float sign, int history) {
-  dataset::Sample s;
-  if (c.obs == "image") {
-    s.image = cv::Mat(c.image_height, c.image_width, CV_8UC3, cv::Scalar(90, 120, 200));
-  } else {
-    for (int i = 0; i < 200; ++i)  // a 20 x 10 grid of points on a 40 x 20 cm patch of table
-      s.cloud.insert(s.cloud.end(), {0.4f + 0.02f * static_cast<float>(i % 20), -0.1f + 0.02f * static_cast<float>(i / 20), 0.01f, 0.6f, 0.5f, 0.4f});
-  }
-  s.proprio.assign(10, 0.1f);
-  // Only the gripper channel differs, so the noisy chunk hides its mode until late in denoising:
-  // the denoiser must read the condition (a chunk that differed everywhere would reveal it).
+  dataset::Sample s = test::ambiguous_observation(c, sign, history);
   s.actions.assign(static_cast<size_t>(c.horizon) * 10, 0.f);
   for (int h = 0; h < c.horizon; ++h) s.actions[static_cast<size_t>(h) * 10 + 9] = 0.5f * sign;
-  s.num_objects = c.num_objects;
-  s.points_per_object = c.points_per_object;
-  s.history = history;
-  for (int n = 0; n < c.num_objects; ++n)
-    for (int k = 0; k < c.points_per_object; ++k)
-      for (int f = 0; f < history; ++f) {
-        const float x = n == 0 && f > history / 3 ? 0.4f * sign : 0.f;  // moved, then stood still
-        s.tracks.insert(s.tracks.end(), {x, 0.01f * k, 0.f});
-        s.track_visible.push_back(1);
-      }
-  s.track_position.assign(static_cast<size_t>(c.num_objects) * c.points_per_object * 3, 0.f);  // now identical
   return s;
 }
 
