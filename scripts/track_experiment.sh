@@ -4,6 +4,7 @@
 # markdown table for docs/results.md.
 #   bash scripts/track_experiment.sh [EPISODES_PER_TASK] [WORK_DIR]
 # HISTPOL_BUILD_DIR=DIR uses (and only builds the histpol target of) an existing build directory.
+# An existing WORK_DIR keeps its recordings and stores; every run re-tracks them (--force).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 episodes=${1:-3}
@@ -16,11 +17,11 @@ histpol=$work/histpol
 tasks="add_salt one_move three_scoop swap_easy swap_hard guess_easy guess_hard"
 for task in $tasks; do
   if [ ! -d "$work/store_$task" ]; then
-    "$histpol" sim record --task "$task" --episodes "$episodes" --seed 5000 --depth-noise --out "$work/rec_$task" --quiet >/dev/null
+    "$histpol" sim record --task "$task" --episodes "$episodes" --seed 5000 --depth-noise --threads 2 --out "$work/rec_$task" --quiet >/dev/null
     "$histpol" ingest "$work/rec_$task" --out "$work/store_$task" --quiet >/dev/null
   fi
   for tracker in 3d 2d; do
-    "$histpol" track "$work/store_$task" --tracker "$tracker" --quiet --json > "$work/track_${task}_$tracker.json"
+    "$histpol" track "$work/store_$task" --tracker "$tracker" --force --quiet --json > "$work/track_${task}_$tracker.json"
     "$histpol" track-eval "$work/store_$task" --variant "$tracker" --json > "$work/eval_${task}_$tracker.json"
   done
 done

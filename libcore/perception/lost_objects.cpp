@@ -121,13 +121,16 @@ bool OnlineTracker::State::redetect_by_color(ObjectState& o, const TrackerFrame&
   return true;
 }
 
-// An object that the depth shows gone from its pose (lost, or fitted where the camera sees
+// An object standing on the table that the depth shows gone from its pose (lost, or fitted where the camera sees
 // through it; carried off without a motion the tracker could follow: a box the hand lifts by its
 // lid, whose stripes give Lucas-Kanade nothing along the motion) is looked for nearby: translations on a coarse then a fine grid around the
 // last pose, scored by the surface points the depth confirms minus twice those it sees through,
 // then ICP. The search stays within one frame's reach, so a look-alike farther away is not taken.
 bool OnlineTracker::State::search_by_depth(ObjectState& o, const TrackerFrame& f) {
-  if (contained(o) || static_cast<int>(o.surface.points.size()) < 4 * opt.depth_min_support || !departed(o)) return false;
+  // Only objects standing on the table: one lying on another (a lid on a box) agrees with the
+  // surface under it wherever it slides, and the search would slide it.
+  if (!o.on_table || contained(o) || static_cast<int>(o.surface.points.size()) < 4 * opt.depth_min_support || !departed(o))
+    return false;
   auto score = [&](const Eigen::Matrix4d& T) {
     if (opt.support_prior && o.on_table && lowest_z(o, T) < o.rest_z - 0.015) return -1000000;
     const DepthScore d = score_pose(o.surface, T, *view, opt.inlier_m);

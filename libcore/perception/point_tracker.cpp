@@ -223,8 +223,9 @@ void OnlineTracker::State::update_3d(ObjectState& o, const std::vector<cv::Point
     const double step = (geometry::transform_point(T_new, o.model[0]) - geometry::transform_point(o.T, o.model[0])).norm();
     fitted = step < opt.max_step_m;
     // Nothing sinks into the table: a fit that puts an object resting on it well below its
-    // resting height matched its front face to the table plane.
-    if (fitted && opt.support_prior && o.on_table && detail::lowest_z(o, T_new) < o.rest_z - kMaxSink_m) fitted = false;
+    // resting height matched its front face to the table plane. (Not for an object in the
+    // gripper: its model is the surface seen at the start, which a rotation can carry lower.)
+    if (fitted && opt.support_prior && o.on_table && !o.attached && detail::lowest_z(o, T_new) < o.rest_z - kMaxSink_m) fitted = false;
     // An object of distinctive colour is where the depth confirms it on pixels of its colour: a
     // fit whose confirmed points show other colours matched what lies where it was (the table
     // under a toy the hand has lifted).

@@ -1,8 +1,9 @@
 // Online tracker update latency on a real store episode, frames decoded beforehand, one thread:
 //   bench_tracker STORE EPISODE GROUND_TRUTH_DIR [OBJECTS=6] [K=5] [FRAMES=200] [depth=0] [occluder=0]
-//                 [contact=0] [support=0]
+//                 [contact=0] [support=0] [color=0] [search=0]
 // `depth=0` turns off the depth side (ICP, depth checks, gripper prediction), the others the hand
-// prediction, contact/containment and the support prior, to measure what each costs.
+// prediction, contact/containment, the support prior, the colour re-detection and the nearby
+// depth search for departed objects, to measure what each costs.
 // Objects come from the ground-truth masks, repeated cyclically to reach OBJECTS.
 #include <algorithm>
 #include <chrono>
@@ -48,8 +49,10 @@ int main(int argc, char** argv) {
     else if (kv == "occluder=0") options.occluder_hypothesis = false;
     else if (kv == "contact=0") options.contact_motion = false;
     else if (kv == "support=0") options.support_prior = false;
+    else if (kv == "color=0") options.color_redetect = false;
+    else if (kv == "search=0") options.depth_search = false;
     else {
-      std::fprintf(stderr, "unknown option %s (depth=0 occluder=0 contact=0 support=0)\n", kv.c_str());
+      std::fprintf(stderr, "unknown option %s (depth=0 occluder=0 contact=0 support=0 color=0 search=0)\n", kv.c_str());
       return 2;
     }
   }
