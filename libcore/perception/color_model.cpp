@@ -37,6 +37,13 @@ ColorModel::ColorModel(const cv::Mat& grid_hsv, const cv::Mat& mask, const Color
                  scene_hits <= opt_.distinct_max_scene * n_scene;
 }
 
+int ColorModel::bin(const cv::Vec3b& hsv) const {
+  if (hsv[1] < opt_.min_saturation || hsv[2] < opt_.min_value) return -1;
+  const int h = std::min(opt_.hue_bins - 1, hsv[0] * opt_.hue_bins / 180);  // OpenCV hue: 0-179
+  const int s = std::min(opt_.saturation_bins - 1, (hsv[1] - opt_.min_saturation) * opt_.saturation_bins / (256 - opt_.min_saturation));
+  return h * opt_.saturation_bins + s;
+}
+
 cv::Mat ColorModel::histogram(const cv::Mat& hsv, const cv::Mat& grid_mask) const {
   cv::Mat h = cv::Mat::zeros(opt_.hue_bins, opt_.saturation_bins, CV_32F);
   double total = 0;
@@ -44,10 +51,9 @@ cv::Mat ColorModel::histogram(const cv::Mat& hsv, const cv::Mat& grid_mask) cons
     const cv::Vec3b* row = hsv.ptr<cv::Vec3b>(y);
     const uint8_t* m = grid_mask.ptr<uint8_t>(y);
     for (int x = 0; x < hsv.cols; ++x) {
-      if (!m[x] || row[x][1] < opt_.min_saturation || row[x][2] < opt_.min_value) continue;
-      const int hb = std::min(opt_.hue_bins - 1, row[x][0] * opt_.hue_bins / 180);
-      const int sb = std::min(opt_.saturation_bins - 1, (row[x][1] - opt_.min_saturation) * opt_.saturation_bins / (256 - opt_.min_saturation));
-      h.at<float>(hb, sb) += 1;
+      const int b = m[x] ? bin(row[x]) : -1;
+      if (b < 0) continue;
+      h.at<float>(b / opt_.saturation_bins, b % opt_.saturation_bins) += 1;
       ++total;
     }
   }
@@ -61,11 +67,8 @@ void ColorModel::update_ratio() {
 
 bool ColorModel::matches(const cv::Mat& hsv, double u, double v) const {
   const int x = std::clamp(static_cast<int>(u) / opt_.step_px, 0, hsv.cols - 1), y = std::clamp(static_cast<int>(v) / opt_.step_px, 0, hsv.rows - 1);
-  const cv::Vec3b p = hsv.at<cv::Vec3b>(y, x);
-  if (p[1] < opt_.min_saturation || p[2] < opt_.min_value) return false;
-  const int hb = std::min(opt_.hue_bins - 1, p[0] * opt_.hue_bins / 180);
-  const int sb = std::min(opt_.saturation_bins - 1, (p[1] - opt_.min_saturation) * opt_.saturation_bins / (256 - opt_.min_saturation));
-  return ratio_.at<float>(hb, sb) >= opt_.object_ratio;
+  const int b = bin(hsv.at<cv::Vec3b>(y, x));
+  return b >= 0 && ratio_.at<float>(b / opt_.saturation_bins, b % opt_.saturation_bins) >= opt_.object_ratio;
 }
 
 cv::Mat ColorModel::object_pixels(const cv::Mat& hsv) const {
@@ -74,10 +77,8 @@ cv::Mat ColorModel::object_pixels(const cv::Mat& hsv) const {
     const cv::Vec3b* row = hsv.ptr<cv::Vec3b>(y);
     uint8_t* o = out.ptr<uint8_t>(y);
     for (int x = 0; x < hsv.cols; ++x) {
-      if (row[x][1] < opt_.min_saturation || row[x][2] < opt_.min_value) continue;
-      const int hb = std::min(opt_.hue_bins - 1, row[x][0] * opt_.hue_bins / 180);
-      const int sb = std::min(opt_.saturation_bins - 1, (row[x][1] - opt_.min_saturation) * opt_.saturation_bins / (256 - opt_.min_saturation));
-      o[x] = ratio_.at<float>(hb, sb) >= opt_.object_ratio ? 255 : 0;
+      const int b = bin(row[x]);
+      o[x] = b >= 0 && ratio_.at<float>(b / opt_.saturation_bins, b % opt_.saturation_bins) >= opt_.object_ratio ? 255 : 0;
     }
   }
   return out;

@@ -43,13 +43,12 @@ class ColorModel {
   std::vector<cv::Point2f> find(const cv::Mat& grid_hsv, const cv::Mat& exclude) const;
   // Whether full-resolution pixel (u, v) has the object's colour.
   bool matches(const cv::Mat& grid_hsv, double u, double v) const;
-  // Grid pixels of object colour (CV_8U, 255); full-resolution (u, v) is at (u, v) / step_px.
-  cv::Mat object_pixels(const cv::Mat& grid_hsv) const;
-  int step_px() const { return opt_.step_px; }
 
  private:
   void update_ratio();
+  int bin(const cv::Vec3b& hsv) const;  // histogram bin (hue * saturation_bins + saturation), -1: no usable colour
   cv::Mat histogram(const cv::Mat& grid_hsv, const cv::Mat& grid_mask) const;  // normalised, CV_32F
+  cv::Mat object_pixels(const cv::Mat& grid_hsv) const;                         // CV_8U on the grid
 
   ColorModelOptions opt_;
   cv::Mat object_hist_, scene_hist_, ratio_;  // hue_bins x saturation_bins, CV_32F
