@@ -9,7 +9,7 @@
 # Usage: bash scripts/experiment_policies.sh [OUT]
 #   env: TASKS, DEMOS (50), STEPS (8000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 4),
 #        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
-#        SE3 (history-aware policies: se3_augment's xy shift in m, 0.1, no rotation; 0: off),
+#        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
 #        (default "act hist_act hist_act_nodrop hist_act_oracle")
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
@@ -23,7 +23,7 @@ steps=${STEPS:-8000}
 trials=${TRIALS:-20}
 lr=${LR:-5e-4}
 shift_px=${SHIFT:-4}
-se3=${SE3:-0.1}
+se3=${SE3:-0}
 threads=${THREADS:-1}
 parallel=${PARALLEL:-2}
 policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
