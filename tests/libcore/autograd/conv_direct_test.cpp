@@ -7,46 +7,18 @@
 
 #include "libcore/autograd/conv_kernel.hpp"
 #include "libcore/autograd/parallel.hpp"
-#include "test_util.hpp"
+#include "conv_test_util.hpp"
 
 namespace histpol::ag {
 namespace {
 
-using testing::random_tensor;
+using testing::ConvCase;
+using testing::ConvResult;
+using testing::expect_near;
 
-struct ConvCase {
-  Shape x, w;
-  int64_t stride, padding;
-  bool bias;
-};
-
-struct ConvResult {
-  std::vector<double> y, dx, dw, db;
-};
-
-// Forward and all three gradients of sum(conv(x, w, b) * r) in float32.
+// The direct path or the im2col path on this file's inputs (seeds 11-14).
 ConvResult run_conv(const ConvCase& c, bool direct, bool one_d = false) {
-  detail::set_conv_path(direct ? detail::ConvPath::kDirect : detail::ConvPath::kIm2col);
-  Var x(random_tensor(c.x, 11, -1, 1, DType::kF32), true);
-  Var w(random_tensor(c.w, 12, -1, 1, DType::kF32), true);
-  Var b = c.bias ? Var(random_tensor({c.w[0]}, 13, -1, 1, DType::kF32), true) : Var();
-  Var y = one_d ? conv1d(x, w, b, c.stride, c.padding) : conv2d(x, w, b, c.stride, c.padding);
-  Var r(random_tensor(y.shape(), 14, -1, 1, DType::kF32));
-  sum(y * r).backward();
-  detail::set_conv_path(detail::ConvPath::kAuto);
-  return {y.data().to_vector(), x.grad().to_vector(), w.grad().to_vector(),
-          c.bias ? b.grad().to_vector() : std::vector<double>{}};
-}
-
-// Float32 sums in a different order: the tolerance scales with the largest magnitude.
-void expect_near(const std::vector<double>& got, const std::vector<double>& want, double tol,
-                 const char* what) {
-  ASSERT_EQ(got.size(), want.size()) << what;
-  double scale = 1;
-  for (double v : want) scale = std::max(scale, std::abs(v));
-  for (size_t i = 0; i < got.size(); ++i) {
-    ASSERT_NEAR(got[i], want[i], tol * scale) << what << " at " << i;
-  }
+  return testing::run_conv(c, direct ? detail::ConvPath::kDirect : detail::ConvPath::kIm2col, one_d, true, 11);
 }
 
 TEST(ConvDirect, MatchesIm2colOnEdgeGeometries) {

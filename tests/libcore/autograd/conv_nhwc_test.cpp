@@ -10,48 +10,15 @@
 #include "libcore/autograd/conv_kernel.hpp"
 #include "libcore/autograd/parallel.hpp"
 #include "libcore/autograd/storage.hpp"
-#include "test_util.hpp"
+#include "conv_test_util.hpp"
 
 namespace histpol::ag {
 namespace {
 
-using testing::random_tensor;
-
-struct ConvCase {
-  Shape x, w;
-  int64_t stride, padding;
-  bool bias;
-};
-
-struct ConvResult {
-  std::vector<double> y, dx, dw, db;
-};
-
-// Forward and all three gradients of sum(conv(x, w, b) * r) in float32.
-ConvResult run_conv(const ConvCase& c, detail::ConvPath path, bool one_d = false,
-                    bool x_grad = true) {
-  detail::set_conv_path(path);
-  Var x(random_tensor(c.x, 21, -1, 1, DType::kF32), x_grad);
-  Var w(random_tensor(c.w, 22, -1, 1, DType::kF32), true);
-  Var b = c.bias ? Var(random_tensor({c.w[0]}, 23, -1, 1, DType::kF32), true) : Var();
-  Var y = one_d ? conv1d(x, w, b, c.stride, c.padding) : conv2d(x, w, b, c.stride, c.padding);
-  Var r(random_tensor(y.shape(), 24, -1, 1, DType::kF32));
-  sum(y * r).backward();
-  detail::set_conv_path(detail::ConvPath::kAuto);
-  return {y.data().to_vector(), x_grad ? x.grad().to_vector() : std::vector<double>{},
-          w.grad().to_vector(), c.bias ? b.grad().to_vector() : std::vector<double>{}};
-}
-
-// Float32 sums in a different order: the tolerance scales with the largest magnitude.
-void expect_near(const std::vector<double>& got, const std::vector<double>& want, double tol,
-                 const char* what) {
-  ASSERT_EQ(got.size(), want.size()) << what;
-  double scale = 1;
-  for (double v : want) scale = std::max(scale, std::abs(v));
-  for (size_t i = 0; i < got.size(); ++i) {
-    ASSERT_NEAR(got[i], want[i], tol * scale) << what << " at " << i;
-  }
-}
+using testing::ConvCase;
+using testing::ConvResult;
+using testing::expect_near;
+using testing::run_conv;
 
 void expect_matches_im2col(const ConvCase& c, bool one_d = false, bool x_grad = true) {
   const ConvResult want = run_conv(c, detail::ConvPath::kIm2col, one_d, x_grad);
