@@ -10,6 +10,7 @@
 #include "libcore/base/error.hpp"
 #include "libcore/perception/auto_objects.hpp"
 #include "tests/libcore/perception/synthetic_scene.hpp"
+#include "tests/support/scratch.hpp"
 
 using namespace histpol;
 using namespace histpol::perception;
@@ -21,7 +22,7 @@ double iou(const cv::Mat& a, const cv::Mat& b) {
 cv::Rect bounding(const cv::Mat& mask) { return cv::boundingRect(mask > 0); }
 
 std::filesystem::path write_json(const std::string& name, const std::string& text) {
-  const auto p = std::filesystem::temp_directory_path() / ("histpol_prompt_" + name + "_" + std::to_string(::getpid()) + ".json");
+  const auto p = histpol::test::scratch_root() / ("prompt_" + name + ".json");
   std::ofstream(p) << text;
   return p;
 }

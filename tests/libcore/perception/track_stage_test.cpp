@@ -15,6 +15,7 @@
 #include "libcore/perception/object_selection.hpp"
 #include "libcore/perception/track_file.hpp"
 #include "tests/libcore/perception/synthetic_scene.hpp"
+#include "tests/support/scratch.hpp"
 
 using namespace histpol;
 using namespace histpol::perception;
@@ -23,8 +24,7 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path make_store(const test::SyntheticScene& scene, const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("histpol_track_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  const fs::path dir = histpol::test::scratch_path("track_" + name);
   const geometry::PinholeCamera cam = scene.camera();
   Eigen::Matrix3d K;
   K << cam.fx, 0, cam.cx, 0, cam.fy, cam.cy, 0, 0, 1;

@@ -4,7 +4,6 @@
 // 50-episode measurement in docs/results.md; the tracker must carry the toy into its box by its
 // colour and keep it there through the shuffle).
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
@@ -14,22 +13,15 @@
 #include "libcore/sim/record.hpp"
 #include "libcore/trackeval/oracle_tracks.hpp"
 #include "libcore/trackeval/track_eval.hpp"
+#include "tests/support/scratch.hpp"
 
 namespace histpol::trackeval {
 namespace {
 namespace fs = std::filesystem;
 
-// Removes the recording and store when the test program exits.
-struct Scratch {
-  fs::path root = fs::temp_directory_path() / ("histpol_containment_" + std::to_string(::getpid()));
-  ~Scratch() { fs::remove_all(root); }
-};
-
 const fs::path& guess_hard_store() {
-  static const Scratch scratch;
   static const fs::path store = [] {
-    const fs::path& root = scratch.root;
-    fs::remove_all(root);
+    const fs::path root = test::scratch_dir("containment");  // removed when the program exits
     sim::RecordOptions r;
     r.task = "guess_hard";
     r.episodes = 1;
