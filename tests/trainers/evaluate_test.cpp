@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -94,6 +95,35 @@ std::string evaluate_error(const EvaluateOptions& o) {
     return e.what();
   }
   return "no error";
+}
+
+TEST(Evaluate, LagRemovesTheNewestTrackFramesOfEverySample) {
+  // With --lag L the loss is the policy's loss on samples whose newest L track frames are gone
+  // (at least 1 frame kept), and it differs from the fresh-track loss: the tracks reach the policy.
+  EvaluateOptions o = options();
+  o.lag = 6;
+  const EvaluateResult lagged = evaluate_offline(o);
+  EXPECT_EQ(lagged.lag, 6);
+  EXPECT_EQ(lagged.to_json().at("lag"), 6);
+  const dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
+  const policy::Bundle b = policy::load_bundle(bundle());
+  ag::NoGradGuard no_grad;
+  dataset::AugmentOptions none;
+  none.random_drop = false;
+  std::mt19937_64 rng(0);
+  const int64_t n = ds.size(dataset::Split::kVal);
+  double loss = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    const dataset::Sample fresh = ds.sample(dataset::Split::kVal, i, rng, none);
+    const dataset::Sample s = ds.sample_at(fresh.episode, fresh.frame, 6);
+    EXPECT_EQ(s.history, std::max<int64_t>(1, fresh.history - 6));
+    loss += b.model->loss(policy::collate({s}, b.config, true)).item() / static_cast<double>(n);
+  }
+  EXPECT_NEAR(lagged.all.l1_normalised, loss, 1e-5);
+  EXPECT_NE(lagged.all.l1_normalised, evaluate_offline(options()).all.l1_normalised);
+
+  o.lag = -1;
+  EXPECT_NE(evaluate_error(o).find("negative lag"), std::string::npos);
 }
 
 TEST(Evaluate, RefusesADatasetNormalisedDifferently) {

@@ -75,6 +75,7 @@ void check_compatible(const policy::Bundle& b, const dataset::TrackDataset& ds, 
 nlohmann::json EvaluateResult::to_json() const {
   return {{"policy", policy},
           {"split", split},
+          {"lag", lag},
           {"samples", samples},
           {"episodes", episodes},
           {"all", error_json(all)},
@@ -92,6 +93,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   check_compatible(bundle, ds, o);
   const dataset::Split split = o.split == "val" ? dataset::Split::kVal : dataset::Split::kTrain;
   const int64_t available = ds.size(split);
+  if (o.lag < 0) throw Error("negative lag " + std::to_string(o.lag), ErrorContext{{}, {}, "--lag", "use 0 or more frames"});
   if (available == 0)
     throw Error("the dataset has no " + o.split + " samples", ErrorContext{o.dataset.string(), {}, "split", "rebuild it with --val-frac > 0, or use --split train"});
   const int64_t count = o.max_samples > 0 ? std::min(o.max_samples, available) : available;
@@ -102,6 +104,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   EvaluateResult r;
   r.policy = bundle.config.policy;
   r.split = o.split;
+  r.lag = o.lag;
   r.samples = count;
   ErrorSum all, first, start;
   std::vector<ErrorSum> by_step(static_cast<size_t>(H));
@@ -117,7 +120,9 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   ProgressBar bar("evaluate " + r.policy, count, "samples", o.progress);
   std::vector<dataset::Sample> samples;
   for (int64_t i = 0; i < count; ++i) {
-    samples.push_back(ds.sample(split, count == available ? i : i * available / count, unused, none));
+    dataset::Sample sample = ds.sample(split, count == available ? i : i * available / count, unused, none);
+    if (o.lag > 0) sample = ds.sample_at(sample.episode, sample.frame, o.lag);
+    samples.push_back(std::move(sample));
     if (static_cast<int>(samples.size()) < o.batch_size && i + 1 < count) continue;
     policy::Batch batch = policy::collate(samples, bundle.config, true);
     const ag::Tensor pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));

@@ -19,6 +19,10 @@ struct EvaluateOptions {
   std::filesystem::path dataset;
   std::string split = "val";           // val | train
   int64_t max_samples = 0;             // 0: every sample of the split (evenly spaced otherwise)
+  // Remove the `lag` most recent track frames of every sample (as a tracker running `lag`
+  // frames behind would; history never shorter than 1 frame): how much a policy's predictions
+  // depend on fresh tracks, the open-loop view of deploy's asynchronous tracking.
+  int lag = 0;
   int threads = 2;
   int batch_size = 32;
   bool progress = true;
@@ -33,6 +37,7 @@ struct ActionError {
 
 struct EvaluateResult {
   std::string policy, split;
+  int lag = 0;
   int64_t samples = 0, episodes = 0;
   ActionError all;                     // every sample, every chunk step
   ActionError first_step;              // chunk step 0 (the action executed next)
