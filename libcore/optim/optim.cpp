@@ -25,6 +25,26 @@ void AdamW::set_weight_decay_filter(const std::function<bool(const std::string&)
   }
 }
 
+namespace {
+
+// One AdamW update of elements [s, e). The buffers never overlap (restrict), and sqrt sets no
+// errno (-fno-math-errno; v >= 0), so the loop vectorises with the scalar loop's arithmetic.
+template <class T>
+void adamw_update(int64_t s, int64_t e, T* __restrict p, T* __restrict m, T* __restrict v,
+                  const T* __restrict g, const T* __restrict decay, T b1, T b2, T eps,
+                  T step_size, T sqrt_bc2, T lr_wd) {
+  for (int64_t i = s; i < e; ++i) {
+    const T pi = p[i] - lr_wd * decay[i] * p[i];
+    const T mi = b1 * m[i] + (1 - b1) * g[i];
+    const T vi = b2 * v[i] + (1 - b2) * g[i] * g[i];
+    m[i] = mi;
+    v[i] = vi;
+    p[i] = pi - step_size * mi / (std::sqrt(vi) / sqrt_bc2 + eps);
+  }
+}
+
+}  // namespace
+
 void AdamW::step() {
   ++steps_;
   const AdamWOptions o = options_;
@@ -39,12 +59,7 @@ void AdamW::step() {
     const T b1 = T(o.beta1), b2 = T(o.beta2), eps = T(o.eps);
     const T step_size = T(o.lr / bc1), sqrt_bc2 = T(std::sqrt(bc2)), lr_wd = T(o.lr * o.weight_decay);
     parallel_for(m_.numel(), kGrain, [&](int64_t s, int64_t e) {
-      for (int64_t i = s; i < e; ++i) {
-        p[i] -= lr_wd * dmask[i] * p[i];
-        m[i] = b1 * m[i] + (1 - b1) * g[i];
-        v[i] = b2 * v[i] + (1 - b2) * g[i] * g[i];
-        p[i] -= step_size * m[i] / (std::sqrt(v[i]) / sqrt_bc2 + eps);
-      }
+      adamw_update(s, e, p, m, v, g, dmask, b1, b2, eps, step_size, sqrt_bc2, lr_wd);
     });
   });
 }
