@@ -15,6 +15,7 @@ add_library(histpol_autograd
   ops_shape.cpp
   ops_index.cpp
   ops_conv.cpp
+  ops_conv_channels_last.cpp
   ops_misc.cpp
   ops_attention.cpp
   ops_attention_pool.cpp

@@ -205,6 +205,7 @@ bool use_direct_conv(int64_t k) {
   if (!have_fast_sgemm()) return false;
   return g_conv_path == ConvPath::kDirect || (g_conv_path == ConvPath::kAuto && k < kAutoDirectMaxK);
 }
+bool use_channels_last_conv() { return have_fast_sgemm() && g_conv_path != ConvPath::kIm2col; }
 bool use_nhwc_conv(int64_t k) {
   if (!have_fast_sgemm()) return false;
   return g_conv_path == ConvPath::kNhwc || (g_conv_path == ConvPath::kAuto && k >= kAutoDirectMaxK);

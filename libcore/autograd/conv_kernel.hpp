@@ -29,6 +29,9 @@ void set_conv_path(ConvPath path);
 bool use_direct_conv(int64_t k);
 // True when conv2d should run the NHWC implicit GEMM (conv2d_nhwc_* below) instead.
 bool use_nhwc_conv(int64_t k);
+// True when conv2d_channels_last runs the NHWC kernels (the AVX-512 GEMM is built and the path
+// is not kIm2col); otherwise it runs its reference composition through conv2d.
+bool use_channels_last_conv();
 
 // y = conv(x, w) + bias (bias may be null). Each output sums its (c, kh, kw) terms in a fixed
 // order, so results do not depend on the thread count.
@@ -44,15 +47,34 @@ void conv2d_direct_backward_weight(const ConvShape& s, const float* gy, const fl
 // products as im2col + GEMM, with the im2col rows gathered straight from the channels-last
 // image into the GEMM's packed panels (C-long contiguous runs per tap), so neither the im2col
 // matrix nor its col2im adjoint exists in memory. x and dx are [N, H, W, C]; w is the weight
-// permuted to [O, KH, KW, C] (k order (kh, kw, c)); y and gy are NCHW [N, O, OH, OW].
-// y = the convolution + bias (bias may be null). Bit-identical to the im2col path (same k order
-// and blocks, same bias add) wherever its GEMM splits C rather than k.
+// permuted to [O, KH, KW, C] (k order (kh, kw, c)); y and gy are NCHW [N, O, OH, OW], or NHWC
+// [N, OH, OW, O] (Layout::kNhwc: conv2d_channels_last, where the GEMM's [pixels, O] result is the
+// output itself and nothing crosses layouts).
+enum class Layout { kNchw, kNhwc };
+// y = the convolution + bias (bias may be null), then max(y, 0) when relu. Bit-identical to the
+// im2col path (same k order and blocks, same bias add) wherever its GEMM splits C rather than k.
+// col: null, or (a layer with few channels, conv2d_nhwc_col_width > 0) M x col_width floats
+// that receive the im2col matrix, rows zero-padded, which the forward multiplies and the weight
+// gradient reuses (taps of 3 channels are too short to gather twice).
 void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, const float* bias,
-                         float* y);
+                         float* y, Layout y_layout = Layout::kNchw, bool relu = false,
+                         float* col = nullptr);
+// The row width of the im2col matrix the forward writes for this layer, or 0 when it gathers
+// straight into the GEMM's panels (C >= 16).
+int64_t conv2d_nhwc_col_width(const ConvShape& s);
 // dx = the input gradient (overwritten).
-void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx);
+void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx,
+                                Layout gy_layout = Layout::kNchw);
 // dw [O, K] = the weight gradient in w's permuted layout (overwritten). Samples are summed in
 // fixed chunks, added in chunk order, so the result does not depend on the thread count.
-void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw);
+// col: the forward's im2col matrix when it wrote one (then x is not read), else null.
+void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw,
+                                 Layout gy_layout = Layout::kNchw, const float* col = nullptr);
+// For an NHWC output gradient gy [M, O] of a convolution with a fused ReLU (y its output; null:
+// no ReLU): gm = gy where y > 0, else 0 (gm may be null when y is), and db[o] = the sum of
+// gm[:, o] (db may be null), summed in fixed row chunks added in order (thread-count
+// independent).
+void conv2d_nhwc_output_grad(int64_t M, int64_t O, const float* gy, const float* y, float* gm,
+                             float* db);
 
 }  // namespace histpol::ag::detail

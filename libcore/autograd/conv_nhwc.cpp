@@ -30,6 +30,9 @@ namespace histpol::ag::detail {
 namespace {
 
 constexpr int64_t kMR = kSgemmMR, kNR = kSgemmNR;
+// Fewer channels than this (an RGB stem): a tap is too short a run for the gathering packers,
+// and the forward writes the im2col matrix instead (conv2d_nhwc_col_width).
+constexpr int64_t kSmallC = 16;
 
 // A per-thread scratch buffer that only grows (allocation-free in the steady state).
 template <class T>
@@ -143,6 +146,14 @@ inline void copy_short(const float* src, int64_t count, float* d) {
   _mm512_mask_storeu_ps(d, m, _mm512_maskz_loadu_ps(m, src));
 }
 
+// d[k] = count floats from src, 16 at a time through (masked) registers: no libc call for the
+// short runs the packers copy.
+inline void copy_floats(const float* src, int64_t count, float* d) {
+  int64_t i = 0;
+  for (; i + 16 <= count; i += 16) _mm512_storeu_ps(d + i, _mm512_loadu_ps(src + i));
+  if (i < count) copy_short(src + i, count - i, d + i);
+}
+
 // d[k - k0] = X[pixel, k] for k in [k0, k1): the pixel's taps in one kernel row (kh) are
 // adjacent pixels of one image row, so a run of in-bounds taps is one contiguous copy (all 27
 // columns of an RGB 3 x 3 stem are three 9-float copies).
@@ -166,10 +177,26 @@ inline void copy_x_columns(const ConvShape& s, const float* x, const Origin& o, 
     const int64_t c1 = std::min(end, hi);
     if (c1 > z0) {
       const float* src = x + ((o.n * s.H + h) * s.W + o.w) * C + (z0 - kh * row);
-      std::memcpy(d + (z0 - k0), src, (c1 - z0) * sizeof(float));
+      copy_floats(src, c1 - z0, d + (z0 - k0));
     }
     std::fill(d + (std::max(z0, c1) - k0), d + (end - k0), 0.f);
     k = end;
+  }
+}
+
+// row[0, width) = the im2col row of the pixel at o (width >= K, zero past K): one contiguous
+// copy per kernel row, of its in-bounds taps.
+inline void im2col_row(const ConvShape& s, const float* x, const Origin& o, float* row,
+                       int64_t width) {
+  for (int64_t k = 0; k < width; k += 16) _mm512_storeu_ps(row + k, _mm512_setzero_ps());
+  const int64_t C = s.C, run = s.KW * C;
+  const int64_t lo = std::clamp<int64_t>(-o.w, 0, s.KW) * C;
+  const int64_t hi = std::clamp<int64_t>(s.W - o.w, lo / C, s.KW) * C;
+  if (hi <= lo) return;
+  for (int64_t kh = 0; kh < s.KH; ++kh) {
+    const int64_t h = o.h + kh;
+    if (h < 0 || h >= s.H) continue;
+    copy_floats(x + ((o.n * s.H + h) * s.W + o.w) * C + lo, hi - lo, row + kh * run + lo);
   }
 }
 
@@ -206,38 +233,80 @@ Tensor pack_weight(bool trans_b, const float* w, int64_t ldb, int64_t n, int64_t
   return packed;
 }
 
+// rows x O block of y (row stride O) += bias, then max(., 0) when relu: in place, in L2.
+void bias_relu(float* y, int64_t rows, int64_t O, const float* bias, bool relu) {
+  if (bias == nullptr && !relu) return;
+  const __m512 zero = _mm512_setzero_ps();
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = y + r * O;
+    for (int64_t o = 0; o < O; o += 16) {
+      const auto m = static_cast<__mmask16>(O - o >= 16 ? 0xFFFFu : (1u << (O - o)) - 1u);
+      __m512 v = _mm512_maskz_loadu_ps(m, row + o);
+      if (bias) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, bias + o));
+      if (relu) v = _mm512_max_ps(v, zero);
+      _mm512_mask_storeu_ps(row + o, m, v);
+    }
+  }
+}
+
 }  // namespace
 
+int64_t conv2d_nhwc_col_width(const ConvShape& s) {
+  if (s.C >= kSmallC) return 0;
+  return (s.C * s.KH * s.KW + kNR - 1) / kNR * kNR;
+}
+
 void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, const float* bias,
-                         float* y) {
+                         float* y, Layout y_layout, bool relu, float* col) {
   const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O;
+  const int64_t kcol = conv2d_nhwc_col_width(s);
   // B = W^T [K, O]: w is stored [O, K].
   const Tensor packed_w = pack_weight(true, w, K, O, K);
   const float* pw = packed_w.data<float>();
   count_gemm_flops(2 * M * O * K);
   // Row blocks of two A blocks (kMC = 144 rows): how C is split never changes its values. Each
-  // block's [rows, O] result is still in L2 when it is transposed into the NCHW output.
+  // block's [rows, O] result is still in L2 when the epilogue (the transpose into the NCHW
+  // output, or the bias and ReLU in place) reads it.
   constexpr int64_t kRows = 288;
   const int64_t blocks = (M + kRows - 1) / kRows;
   parallel_for(blocks, 1, [&](int64_t b0, int64_t b1) {
     thread_local std::vector<float> block_buf;
-    float* out = grow(block_buf, kRows * O);
+    float* out = y_layout == Layout::kNhwc ? nullptr : grow(block_buf, kRows * O);
     for (int64_t blk = b0; blk < b1; ++blk) {
       const int64_t m0 = blk * kRows, rows = std::min(kRows, M - m0);
       auto pack = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* dst) {
-        pack_x_rows(s, x, m0 + first, count, p0, kc, dst);
+        if (col == nullptr) {
+          pack_x_rows(s, x, m0 + first, count, p0, kc, dst);
+          return;
+        }
+        for (int64_t ir = 0; ir < count; ir += kMR) {
+          pack_transposed(col + (m0 + first + ir) * kcol + p0, kcol, std::min(kMR, count - ir), kc,
+                          dst + ir * kc, kMR);
+        }
       };
+      if (col) {  // this block's im2col rows, written while the block is about to use them
+        for (int64_t r = 0; r < rows; ++r) {
+          im2col_row(s, x, origin_of(s, m0 + r), col + (m0 + r) * kcol, kcol);
+        }
+      }
+      if (y_layout == Layout::kNhwc) {
+        sgemm_prepacked_b(rows, O, K, pack, pw, y + m0 * O, O, false);
+        bias_relu(y + m0 * O, rows, O, bias, relu);
+        continue;
+      }
       sgemm_prepacked_b(rows, O, K, pack, pw, out, O, false);
+      if (relu) bias_relu(out, rows, O, bias, true);
       for (int64_t r = 0; r < rows;) {  // one run of rows per sample
         const int64_t n = (m0 + r) / P, pix = (m0 + r) % P, len = std::min(P - pix, rows - r);
-        transpose_add(out + r * O, len, O, O, y + n * O * P + pix, P, bias);
+        transpose_add(out + r * O, len, O, O, y + n * O * P + pix, P, relu ? nullptr : bias);
         r += len;
       }
     }
   });
 }
 
-void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx) {
+void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx,
+                                Layout gy_layout) {
   const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, O = s.O, C = s.C;
   // B = W [O, K], stored as is.
   const Tensor packed_w = pack_weight(false, w, K, K, O);
@@ -256,13 +325,17 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
       for (int64_t r0 = 0; r0 < P; r0 += slab_rows) {
         const int64_t rows = std::min(slab_rows, P - r0);
         // A = G: rows the slab's pixels, k the output channels; MR pixels of one channel
-        // plane are contiguous in gy.
+        // plane are contiguous in gy; in an NHWC gy each pixel's O channels are.
         auto pack_g = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* dst) {
           for (int64_t ir = 0; ir < count; ir += kMR) {
             const int64_t mr = std::min(kMR, count - ir);
-            const float* src = gy + (n * O + p0) * P + r0 + first + ir;
             float* d = dst + ir * kc;
-            for (int64_t p = 0; p < kc; ++p, src += P, d += kMR) std::memcpy(d, src, mr * sizeof(float));
+            if (gy_layout == Layout::kNhwc) {
+              pack_transposed(gy + (n * P + r0 + first + ir) * O + p0, O, mr, kc, d, kMR);
+              continue;
+            }
+            const float* src = gy + (n * O + p0) * P + r0 + first + ir;
+            for (int64_t p = 0; p < kc; ++p, src += P, d += kMR) copy_short(src, mr, d);
           }
         };
         sgemm_prepacked_b(rows, K, O, pack_g, pw, slab, K, false);
@@ -283,16 +356,24 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
   });
 }
 
-void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw) {
+void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw,
+                                 Layout gy_layout, const float* col) {
   const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O;
+  const int64_t kcol = conv2d_nhwc_col_width(s);
   const int64_t mpad = (O + kMR - 1) / kMR * kMR;
   count_gemm_flops(2 * O * K * M);
   // A = G^T: rows o, k the pixels [q0 + p0, q0 + p0 + kc); a transposing copy of gy's channel
-  // planes, sample by sample.
+  // planes, sample by sample, or (NHWC gy) MR contiguous channels of each pixel.
   auto pack_g = [&](int64_t q0, int64_t first, int64_t count, int64_t p0, int64_t kc,
                     float* dst) {
     for (int64_t ir = 0; ir < count; ir += kMR) {
       const int64_t mr = std::min(kMR, count - ir);
+      if (gy_layout == Layout::kNhwc) {
+        const float* src = gy + (q0 + p0) * O + first + ir;
+        float* d = dst + ir * kc;
+        for (int64_t p = 0; p < kc; ++p, src += O, d += kMR) copy_short(src, mr, d);
+        continue;
+      }
       for (int64_t p = 0; p < kc;) {
         const int64_t q = q0 + p0 + p, n = q / P, pix = q % P, len = std::min(P - pix, kc - p);
         pack_transposed(gy + (n * O + first + ir) * P + pix, P, mr, len, dst + ir * kc + p * kMR,
@@ -311,12 +392,33 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
   // B = X: rows the pixels, columns (kh, kw, c) from k0 on, copied as contiguous runs.
   auto pack_x = [&](int64_t q0, int64_t k0, int64_t first, int64_t count, int64_t p0, int64_t kc,
                     float* dst) {
+    if (col) {  // rows of the forward's im2col matrix, zero-padded to whole panels
+      for (int64_t jr = 0; jr < count; jr += kNR) {
+        const float* src = col + (q0 + p0) * kcol + k0 + first + jr;
+        float* d = dst + jr * kc;
+        for (int64_t p = 0; p < kc; ++p, d += kNR, src += kcol) {
+          _mm512_storeu_ps(d, _mm512_loadu_ps(src));
+          _mm512_storeu_ps(d + 16, _mm512_loadu_ps(src + 16));
+        }
+      }
+      return;
+    }
     thread_local std::vector<Origin> org_buf;
     Origin* org = grow(org_buf, kc);
     for (int64_t p = 0; p < kc; ++p) org[p] = origin_of(s, q0 + p0 + p);
     for (int64_t jr = 0; jr < count; jr += kNR) {
       const int64_t j0 = k0 + first + jr, nr = std::min(kNR, count - jr);
       float* d = dst + jr * kc;
+      if (j0 % s.C + nr <= s.C) {  // the panel's columns are channels of one tap
+        const int64_t tap = j0 / s.C, c0 = j0 % s.C, kh = tap / s.KW, kw = tap % s.KW;
+        for (int64_t p = 0; p < kc; ++p, d += kNR) {
+          const float* t = tap_ptr(s, x, org[p], kh, kw);
+          _mm512_storeu_ps(d, _mm512_setzero_ps());
+          _mm512_storeu_ps(d + 16, _mm512_setzero_ps());
+          if (t) copy_floats(t + c0, nr, d);
+        }
+        continue;
+      }
       for (int64_t p = 0; p < kc; ++p, d += kNR) {
         copy_x_columns(s, x, org[p], j0, j0 + nr, d);
         std::fill(d + nr, d + kNR, 0.f);
@@ -376,15 +478,58 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
   });
 }
 
+void conv2d_nhwc_output_grad(int64_t M, int64_t O, const float* gy, const float* y, float* gm,
+                             float* db) {
+  // Fixed chunks of rows (a shape-only choice) with private bias partials, added in order.
+  constexpr int64_t kChunk = 512;
+  const int64_t chunks = (M + kChunk - 1) / kChunk;
+  Tensor partial = db ? Tensor::empty({chunks, O}) : Tensor();
+  float* pp = db ? partial.data<float>() : nullptr;
+  parallel_for(chunks, 1, [&](int64_t c0, int64_t c1) {
+    const __m512 zero = _mm512_setzero_ps();
+    thread_local std::vector<float> acc_buf;
+    float* acc = grow(acc_buf, O + 16);
+    for (int64_t ci = c0; ci < c1; ++ci) {
+      const int64_t m0 = ci * kChunk, m1 = std::min(M, m0 + kChunk);
+      std::fill_n(acc, O, 0.f);
+      for (int64_t r = m0; r < m1; ++r) {  // row by row: every stream is read once, in order
+        for (int64_t o = 0; o < O; o += 16) {
+          const auto m = static_cast<__mmask16>(O - o >= 16 ? 0xFFFFu : (1u << (O - o)) - 1u);
+          __m512 g = _mm512_maskz_loadu_ps(m, gy + r * O + o);
+          if (y) {
+            const __m512 v = _mm512_maskz_loadu_ps(m, y + r * O + o);
+            g = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(v, zero, _CMP_GT_OQ), g);
+            _mm512_mask_storeu_ps(gm + r * O + o, m, g);
+          }
+          _mm512_mask_storeu_ps(acc + o, m, _mm512_add_ps(_mm512_maskz_loadu_ps(m, acc + o), g));
+        }
+      }
+      if (pp) std::copy_n(acc, O, pp + ci * O);
+    }
+  });
+  if (!db) return;
+  for (int64_t o = 0; o < O; ++o) {
+    float v = 0.f;
+    for (int64_t ci = 0; ci < chunks; ++ci) v += pp[ci * O + o];
+    db[o] = v;
+  }
+}
+
 #else  // no AVX-512: use_nhwc_conv() is false and these are never called
 
-void conv2d_nhwc_forward(const ConvShape&, const float*, const float*, const float*, float*) {
+int64_t conv2d_nhwc_col_width(const ConvShape&) { return 0; }
+void conv2d_nhwc_forward(const ConvShape&, const float*, const float*, const float*, float*,
+                         Layout, bool, float*) {
   std::abort();
 }
-void conv2d_nhwc_backward_input(const ConvShape&, const float*, const float*, float*) {
+void conv2d_nhwc_backward_input(const ConvShape&, const float*, const float*, float*, Layout) {
   std::abort();
 }
-void conv2d_nhwc_backward_weight(const ConvShape&, const float*, const float*, float*) {
+void conv2d_nhwc_backward_weight(const ConvShape&, const float*, const float*, float*, Layout,
+                                 const float*) {
+  std::abort();
+}
+void conv2d_nhwc_output_grad(int64_t, int64_t, const float*, const float*, float*, float*) {
   std::abort();
 }
 

@@ -100,6 +100,22 @@ Var max_pool1d(const Var& x, int64_t kernel, int64_t stride, int64_t padding = 0
 // Mean over every dimension after the first two: [N, C, *] -> [N, C].
 Var global_avg_pool(const Var& x);
 
+// ---- Channels-last convolution (ops_conv_channels_last.cpp) ----
+// A CNN can keep its activations NHWC from the stem to the pooling: the convolution's GEMM then
+// produces its output in place, with no layout transpose at any layer boundary.
+// [N, C, H, W] -> [N, H, W, C] and back (permute, through tiled register transposes).
+Var to_channels_last(const Var& x);
+Var to_channels_first(const Var& x);
+// The same convolution as conv2d (weight [O, C, KH, KW], bias [O] or undefined), on x [N, H, W, C]
+// and returning [N, OH, OW, O], followed by max(., 0) when relu (fused: the bias and the ReLU are
+// the GEMM's epilogue, the ReLU's mask is applied with the bias gradient). Equal to
+// to_channels_last(relu(conv2d(to_channels_first(x), ...))), which it runs when the AVX-512
+// kernels are absent, for float64, or with HISTPOL_CONV=im2col.
+Var conv2d_channels_last(const Var& x, const Var& weight, const Var& bias, int64_t stride = 1,
+                         int64_t padding = 0, bool relu = false);
+// Mean over the pixels of [N, H, W, C] -> [N, C].
+Var global_avg_pool_channels_last(const Var& x);
+
 // ---- Embedding and dropout (ops_misc.cpp) ----
 // weight [V, D], indices (any shape, kI64) -> [..., D].
 Var embedding(const Var& weight, const Tensor& indices);

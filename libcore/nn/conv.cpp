@@ -23,6 +23,9 @@ Conv2d::Conv2d(int64_t in, int64_t out, int64_t kernel, int64_t stride, int64_t 
 }
 
 Var Conv2d::forward(const Var& x) const { return ag::conv2d(x, weight, bias, stride_, padding_); }
+Var Conv2d::forward_channels_last(const Var& x, bool relu) const {
+  return ag::conv2d_channels_last(x, weight, bias, stride_, padding_, relu);
+}
 
 ResNetBlock::Downsample::Downsample(int64_t in, int64_t out, int64_t stride, int64_t groups)
     : conv(in, out, 1, stride, 0, false), norm(groups, out) {

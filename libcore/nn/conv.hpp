@@ -25,6 +25,10 @@ class Conv2d : public Module {
   Conv2d(int64_t in_channels, int64_t out_channels, int64_t kernel, int64_t stride = 1,
          int64_t padding = 0, bool bias = true);
   Var forward(const Var& x) const;  // [N, C, H, W]
+  // The same layer on channels-last activations, [N, H, W, C] -> [N, OH, OW, out], with an
+  // optional fused ReLU (ag::conv2d_channels_last): a CNN that stays NHWC has no layout
+  // transposes between its layers.
+  Var forward_channels_last(const Var& x, bool relu = false) const;
 
   Var weight, bias;  // weight [out, in, kernel, kernel]
 

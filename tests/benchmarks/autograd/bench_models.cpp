@@ -73,7 +73,16 @@ struct Cnn : nn::Module {
     register_module("6", c4);
     register_module("9", head);
   }
-  Var forward(const Var& x) const {
+  // The same function either way: channels-last keeps the activations NHWC from the stem to
+  // the pooling, with each ReLU fused into its convolution.
+  Var forward(const Var& x, bool channels_last) const {
+    if (channels_last) {
+      Var h = c1.forward_channels_last(ag::to_channels_last(x), true);
+      h = c2.forward_channels_last(h, true);
+      h = c3.forward_channels_last(h, true);
+      h = c4.forward_channels_last(h, true);
+      return head.forward(ag::global_avg_pool_channels_last(h));
+    }
     Var h = ag::relu(c1.forward(x));
     h = ag::relu(c2.forward(h));
     h = ag::relu(c3.forward(h));
@@ -85,15 +94,17 @@ struct Cnn : nn::Module {
 };
 
 struct CnnBench : BenchModel {
-  CnnBench() {
+  explicit CnnBench(bool channels_last) : channels_last(channels_last) {
     img = Var(randn({32, 3, 96, 96}, 5));
     target = Var(randn({32, 64}, 6));
-    description = "CNN 4 x conv3x3/2 (3-32-64-128-256), [32, 3, 96, 96]";
+    description = std::string("CNN 4 x conv3x3/2 (3-32-64-128-256), [32, 3, 96, 96], ") +
+                  (channels_last ? "channels-last" : "NCHW");
   }
   nn::Module& module() override { return model; }
-  Var loss() override { return ag::mse_loss(model.forward(img), target); }
+  Var loss() override { return ag::mse_loss(model.forward(img, channels_last), target); }
   Cnn model;
   Var img, target;
+  bool channels_last;
 };
 
 }  // namespace
@@ -102,6 +113,8 @@ std::unique_ptr<BenchModel> make_transformer() { return std::make_unique<Transfo
 std::unique_ptr<BenchModel> make_track_encoder(bool fused) {
   return std::make_unique<TrackEncoderBench>(fused);
 }
-std::unique_ptr<BenchModel> make_cnn() { return std::make_unique<CnnBench>(); }
+std::unique_ptr<BenchModel> make_cnn(bool channels_last) {
+  return std::make_unique<CnnBench>(channels_last);
+}
 
 }  // namespace histpol::bench

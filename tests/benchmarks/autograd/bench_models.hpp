@@ -31,6 +31,8 @@ std::unique_ptr<BenchModel> make_transformer();
 std::unique_ptr<BenchModel> make_track_encoder(bool fused);
 // (c) 4 stride-2 3x3 convs 3-32-64-128-256 + ReLU, global average pool, linear 256 -> 64, MSE,
 // on [32, 3, 96, 96].
-std::unique_ptr<BenchModel> make_cnn();
+// channels_last keeps the activations NHWC, each ReLU fused into its convolution; false is the
+// NCHW path ("c-nchw": conv2d, then relu).
+std::unique_ptr<BenchModel> make_cnn(bool channels_last = true);
 
 }  // namespace histpol::bench

@@ -1,6 +1,6 @@
 // Times one forward + backward + AdamW step on the benchmark shapes and reports ms/step,
 // GEMM GFLOP/s, the fraction of the machine's FMA peak, and allocations in the steady state.
-// Usage: bench_autograd [--shapes a,b,b-mha,c] [--steps 15] [--warmup 3] [--threads 2]
+// Usage: bench_autograd [--shapes a,b,b-mha,c,c-nchw] [--steps 15] [--warmup 3] [--threads 2]
 //                       [--clock-ghz 2.096] [--fma-flops-per-cycle 64]
 #include <algorithm>
 #include <atomic>
@@ -68,9 +68,10 @@ void run(const std::string& shape, const Args& args) {
   if (shape == "a") m = make_transformer();
   else if (shape == "b") m = make_track_encoder(true);
   else if (shape == "b-mha") m = make_track_encoder(false);
-  else if (shape == "c") m = make_cnn();
+  else if (shape == "c") m = make_cnn(true);
+  else if (shape == "c-nchw") m = make_cnn(false);
   else {
-    std::fprintf(stderr, "unknown shape %s (a, b, b-mha, c)\n", shape.c_str());
+    std::fprintf(stderr, "unknown shape %s (a, b, b-mha, c, c-nchw)\n", shape.c_str());
     std::exit(2);
   }
   nn::FlatParameters flat(m->module());

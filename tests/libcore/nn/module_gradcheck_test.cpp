@@ -127,6 +127,8 @@ TEST_F(ModuleGradcheck, ConvolutionsAndResNetBlock) {
   Conv2d c2(2, 2, 3, 1, 1);
   Var x2 = input({1, 2, 4, 4}, 12);
   expect_module_gradcheck(c2, {x2}, [&] { return c2.forward(x2); });
+  Var x2_nhwc = input({1, 4, 4, 2}, 18);
+  expect_module_gradcheck(c2, {x2_nhwc}, [&] { return c2.forward_channels_last(x2_nhwc, true); });
   ResNetBlock block(2, 4, 2, 2);  // with a downsampling skip
   Var x3 = input({1, 2, 4, 4}, 13);
   expect_module_gradcheck(block, {x3}, [&] { return block.forward(x3); });

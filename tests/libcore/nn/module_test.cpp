@@ -18,6 +18,24 @@ std::vector<std::pair<std::string, Shape>> names_and_shapes(Module& m) {
   return out;
 }
 
+TEST(Module, Conv2dChannelsLastIsTheNchwLayerInAnotherLayout) {
+  manual_seed(3);
+  Conv2d conv(3, 32, 3, 2, 1);
+  const Tensor img = Tensor::from_values(
+      {2, 3, 10, 10}, [] {
+        std::vector<double> v(600);
+        for (size_t i = 0; i < v.size(); ++i) v[i] = std::sin(0.37 * static_cast<double>(i));
+        return v;
+      }(),
+      DType::kF32);
+  const Var x(img);
+  const Var want = ag::to_channels_last(ag::relu(conv.forward(x)));
+  const Var got = conv.forward_channels_last(ag::to_channels_last(x), true);
+  ASSERT_EQ(got.shape(), (Shape{2, 5, 5, 32}));
+  const auto g = got.data().to_vector(), w = want.data().to_vector();
+  for (size_t i = 0; i < g.size(); ++i) ASSERT_NEAR(g[i], w[i], 1e-5) << i;
+}
+
 TEST(Module, TransformerEncoderMatchesTorchStateDictKeys) {
   TransformerLayerOptions o{8, 2, 16};
   TransformerEncoder enc(o, 2, true);

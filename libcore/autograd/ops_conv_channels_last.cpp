@@ -1,0 +1,140 @@
+// Channels-last convolution: activations stay [N, H, W, C] from layer to layer, so the NHWC
+// implicit GEMM (conv_nhwc.cpp) reads its input and writes its output with no layout transpose,
+// and the bias and a ReLU are its epilogue. The reference is the composition with conv2d.
+#include <string>
+
+#include "libcore/autograd/conv_kernel.hpp"
+#include "libcore/autograd/layout_transpose.hpp"
+#include "libcore/autograd/ops.hpp"
+
+namespace histpol::ag {
+namespace {
+
+// [N, A, B] -> [N, B, A] per sample, with the transpose back as its gradient.
+Var swap_inner(const Var& x, int64_t A, int64_t B, const Shape& out_shape) {
+  return dispatch_float(x.dtype(), [&]<class T>() {
+    Tensor out = Tensor::empty(out_shape, x.dtype());
+    const int64_t N = x.size(0);
+    detail::transpose_samples(N, A, B, x.data().data<T>(), out.data<T>());
+    return Var::make(out, {&x}, [=, in_shape = x.shape()](const Tensor& g, GradNode& n) {
+      Tensor dx = Tensor::empty(in_shape, g.dtype());
+      detail::transpose_samples(N, B, A, g.data<T>(), dx.data<T>());
+      n.add_grad(0, dx);
+    });
+  });
+}
+
+// [O, C, KH, KW] -> [O, KH, KW, C] (inverse = false), the NHWC kernels' (kh, kw, c) k order, or
+// back, adding into dst when accumulate.
+void permute_weight(const float* src, float* dst, int64_t O, int64_t C, int64_t KK, bool inverse,
+                    bool accumulate) {
+  for (int64_t o = 0; o < O; ++o) {
+    for (int64_t c = 0; c < C; ++c) {
+      for (int64_t t = 0; t < KK; ++t) {
+        const int64_t torch_at = (o * C + c) * KK + t, ours_at = (o * KK + t) * C + c;
+        if (!inverse) {
+          dst[ours_at] = src[torch_at];
+        } else {
+          dst[torch_at] = accumulate ? dst[torch_at] + src[ours_at] : src[ours_at];
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
+Var to_channels_last(const Var& x) {
+  if (x.ndim() != 4) throw Error("to_channels_last: expected [N, C, H, W], got " + shape_str(x.shape()));
+  const int64_t C = x.size(1), HW = x.size(2) * x.size(3);
+  return swap_inner(x, C, HW, {x.size(0), x.size(2), x.size(3), C});
+}
+
+Var to_channels_first(const Var& x) {
+  if (x.ndim() != 4) throw Error("to_channels_first: expected [N, H, W, C], got " + shape_str(x.shape()));
+  const int64_t C = x.size(3), HW = x.size(1) * x.size(2);
+  return swap_inner(x, HW, C, {x.size(0), C, x.size(1), x.size(2)});
+}
+
+Var global_avg_pool_channels_last(const Var& x) {
+  if (x.ndim() != 4) throw Error("global_avg_pool_channels_last: expected [N, H, W, C]");
+  return mean(reshape(x, {x.size(0), -1, x.size(3)}), 1);
+}
+
+Var conv2d_channels_last(const Var& x, const Var& weight, const Var& bias, int64_t stride,
+                         int64_t padding, bool relu) {
+  if (weight.ndim() != 4 || x.ndim() != 4 || weight.size(1) != x.size(3)) {
+    throw Error("conv2d_channels_last: input " + shape_str(x.shape()) + " ([N, H, W, C]) does not match weight " +
+                shape_str(weight.shape()) + " ([out, in, kh, kw])");
+  }
+  if (x.dtype() != DType::kF32 || weight.dtype() != DType::kF32 ||
+      !detail::use_channels_last_conv()) {
+    const Var y = conv2d(to_channels_first(x), weight, bias, stride, padding);
+    return to_channels_last(relu ? ag::relu(y) : y);
+  }
+  if (stride <= 0 || padding < 0) throw Error("conv2d_channels_last: bad stride/padding");
+  const int64_t N = x.size(0), H = x.size(1), W = x.size(2), C = x.size(3);
+  const int64_t O = weight.size(0), KH = weight.size(2), KW = weight.size(3), KK = KH * KW;
+  const int64_t OH = (H + 2 * padding - KH) / stride + 1, OW = (W + 2 * padding - KW) / stride + 1;
+  if (H + 2 * padding < KH || W + 2 * padding < KW || OH <= 0 || OW <= 0) {
+    throw Error("conv2d_channels_last: kernel larger than the padded input " + shape_str(x.shape()));
+  }
+  const bool has_bias = bias.defined();
+  if (has_bias && (bias.ndim() != 1 || bias.size(0) != O)) {
+    throw Error("conv2d_channels_last: bias size mismatch");
+  }
+  const detail::ConvShape s{N, C, H, W, O, KH, KW, stride, stride, padding, padding, OH, OW};
+  const int64_t K = C * KK, M = N * OH * OW;
+  Tensor w_perm = Tensor::empty({O, K});
+  permute_weight(weight.data().data<float>(), w_perm.data<float>(), O, C, KK, false, false);
+  Tensor out = Tensor::empty({N, OH, OW, O});
+  // Few input channels: the forward writes the im2col matrix, and the weight gradient reuses it.
+  const int64_t col_width = detail::conv2d_nhwc_col_width(s);
+  Tensor col = col_width > 0 ? Tensor::empty({M, col_width}) : Tensor();
+  detail::conv2d_nhwc_forward(s, x.data().data<float>(), w_perm.data<float>(),
+                              has_bias ? bias.data().data<float>() : nullptr, out.data<float>(),
+                              detail::Layout::kNhwc, relu,
+                              col_width > 0 ? col.data<float>() : nullptr);
+  Tensor keep_col = weight.requires_grad() ? col : Tensor();
+  Tensor keep_x = weight.requires_grad() && col_width == 0 ? x.data() : Tensor();
+  Tensor keep_w = x.requires_grad() ? w_perm : Tensor();
+  Tensor keep_y = relu ? out : Tensor();
+  const Var& b_or_x = has_bias ? bias : x;
+  return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape(), sx = x.shape()](
+                                                    const Tensor& gout, GradNode& n) {
+    // The gradient at the pre-activation (the ReLU's mask), and the bias gradient, in one pass.
+    const bool bias_grad = has_bias && n.needs(2);
+    Tensor gm = relu ? Tensor::empty({M, O}) : Tensor();
+    Tensor db = bias_grad ? Tensor::empty({O}) : Tensor();
+    if (relu || bias_grad) {
+      detail::conv2d_nhwc_output_grad(M, O, gout.data<float>(),
+                                      relu ? keep_y.data<float>() : nullptr,
+                                      relu ? gm.data<float>() : nullptr,
+                                      bias_grad ? db.data<float>() : nullptr);
+    }
+    if (bias_grad) {
+      write_grad<float>(n, 2, Shape{O}, [&](float* d, bool acc) {
+        const float* v = db.data<float>();
+        for (int64_t o = 0; o < O; ++o) d[o] = acc ? d[o] + v[o] : v[o];
+      });
+    }
+    const float* pg = relu ? gm.data<float>() : gout.data<float>();
+    if (n.needs(1)) {
+      Tensor dw_perm = Tensor::empty({O, K});
+      detail::conv2d_nhwc_backward_weight(
+          s, pg, keep_x.defined() ? keep_x.data<float>() : nullptr, dw_perm.data<float>(),
+          detail::Layout::kNhwc, keep_col.defined() ? keep_col.data<float>() : nullptr);
+      write_grad<float>(n, 1, sw, [&](float* dw, bool acc) {
+        permute_weight(dw_perm.data<float>(), dw, O, C, KK, true, acc);
+      });
+    }
+    if (n.needs(0)) {
+      Tensor dx = Tensor::empty(sx);
+      detail::conv2d_nhwc_backward_input(s, pg, keep_w.data<float>(), dx.data<float>(),
+                                         detail::Layout::kNhwc);
+      n.add_grad(0, dx);
+    }
+  });
+}
+
+}  // namespace histpol::ag
