@@ -47,6 +47,10 @@ void check_sample(const dataset::Sample& s, const PolicyConfig& c) {
 
 }  // namespace
 
+int64_t seen_frames(const dataset::Sample& s, const PolicyConfig& c) {
+  return c.track.lag_fill == "hold" ? s.history + s.drop : s.history;
+}
+
 Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c, bool with_actions, bool with_track_patches) {
   Batch b;
   b.size = static_cast<int64_t>(samples.size());
@@ -85,21 +89,31 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
   const int N = c.num_objects, K = c.points_per_object, P = c.track.patch;
   const int64_t window = c.track.history_window;
   int64_t n_max = 1;
-  for (const auto& s : samples) n_max = std::max(n_max, num_patches(window > 0 ? std::min<int64_t>(window, s.history) : s.history, P));
+  for (const auto& s : samples) {
+    const int64_t L = seen_frames(s, c);
+    n_max = std::max(n_max, num_patches(window > 0 ? std::min<int64_t>(window, L) : L, P));
+  }
   if (!with_track_patches) n_max = 1;  // a placeholder; the tokens come from elsewhere
   const int64_t rows = B * N * K;
   b.track_patches = Tensor::zeros({rows, n_max, 3 * P});
   b.track_mask = Tensor::full({rows, n_max}, 1.0, ag::DType::kU8);
   b.object_position = Tensor::zeros({B, N, 3});
-  std::vector<float> rebased;
+  std::vector<float> rebased, held;
   for (int64_t i = 0; i < B; ++i) {
     const auto& s = samples[i];
-    const int64_t L = s.history;
+    const int64_t L = seen_frames(s, c);
     const int64_t begin = window > 0 ? std::max<int64_t>(0, L - window) : 0;
     const int64_t frames = L - begin;
     const int64_t n = num_patches(frames, P);
     for (int track = 0; track < N * K && with_track_patches; ++track) {
-      const float* xyz = s.tracks.data() + (static_cast<size_t>(track) * L + begin) * 3;
+      const float* xyz = s.tracks.data() + static_cast<size_t>(track) * s.history * 3;
+      if (L > s.history) {
+        // "hold": the frames not tracked yet repeat the last tracked one.
+        held.assign(xyz, xyz + s.history * 3);
+        for (int64_t f = s.history; f < L; ++f) held.insert(held.end(), xyz + (s.history - 1) * 3, xyz + s.history * 3);
+        xyz = held.data();
+      }
+      xyz += begin * 3;
       if (begin > 0) {
         // The window baseline sees its window only: displacements from the window's first frame.
         rebased.assign(xyz, xyz + frames * 3);

@@ -34,6 +34,10 @@ struct Batch {
 int64_t num_patches(int64_t frames, int patch);
 void patchify_track(const float* frames_xyz, int64_t frames, int patch, float* out);
 
+// Frames of a sample's tracks the policy sees: its history, plus, with track.lag_fill "hold",
+// the `drop` newest frames the tracker has not delivered, each repeating the last tracked one.
+int64_t seen_frames(const dataset::Sample& sample, const PolicyConfig& config);
+
 // `with_actions` copies the targets (training/validation); inference batches leave them empty.
 // `with_track_patches` false leaves the patches out (the caller supplies track_tokens).
 Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& config, bool with_actions,

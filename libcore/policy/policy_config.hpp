@@ -15,6 +15,13 @@ struct TrackEncoderConfig {
   int ffn = 128;             // the FFN after the cross-attention
   int history_window = 0;    // > 0: only the last h frames (the fixed-window baseline)
   bool object_position = true;  // add the object's current position to its token (reference 2.2)
+  // The newest frames a lagging tracker has not delivered (and random drop removes in training):
+  //   "truncate"  the history ends at the last tracked frame (the paper's and reference's random
+  //               drop, 2.4), so its length no longer says how long the episode has run;
+  //   "hold"      the history keeps one frame per elapsed frame, the missing ones repeating the
+  //               last tracked position: the policy still knows the elapsed time; only the
+  //               positions are stale.
+  std::string lag_fill = "truncate";
 };
 
 struct PolicyConfig {

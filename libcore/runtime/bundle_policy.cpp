@@ -35,7 +35,10 @@ class BundlePolicy : public ChunkPolicy {
     spec_.safety.workspace_min = bundle_.workspace_min.cwiseMax(spec_.safety.workspace_min);
     spec_.safety.workspace_max = bundle_.workspace_max.cwiseMin(spec_.safety.workspace_max);
     // Full-history policies stream their tracks: per-query cost independent of history length.
-    if (const policy::TrackEncoder* encoder = bundle_.model->track_encoder(); encoder && c.track.history_window == 0)
+    // Not with "hold": its held frames are replaced by tracked ones later, which rewrites
+    // already committed patches (the stream only re-checks its last one).
+    if (const policy::TrackEncoder* encoder = bundle_.model->track_encoder();
+        encoder && c.track.history_window == 0 && c.track.lag_fill == "truncate")
       stream_ = std::make_unique<policy::TrackEncoderStream>(*encoder);
   }
 

@@ -77,6 +77,40 @@ TEST(Collate, HistoryWindowKeepsTheLastFramesRelativeToTheWindowStart) {
   for (int f = 0; f < 4; ++f) EXPECT_FLOAT_EQ(p[f * 3], static_cast<float>(f)) << "frames 6..9 minus frame 6";
 }
 
+TEST(Collate, HoldFillsTheFramesNotTrackedYetWithTheLastTrackedOne) {
+  PolicyConfig c = small_config("hist-act");
+  c.track.patch = 4;
+  dataset::Sample lagged = ambiguous_sample(c, 1, 7);
+  for (size_t t = 0; t < 6; ++t)
+    for (size_t f = 0; f < 7; ++f) lagged.tracks[(t * 7 + f) * 3] = static_cast<float>(10 * t + f);
+  lagged.drop = 5;  // 12 frames elapsed, 7 tracked
+  // The same history written out by hand: frames 7..11 repeat frame 6.
+  dataset::Sample full = lagged;
+  full.drop = 0;
+  full.history = 12;
+  full.tracks.clear();
+  full.track_visible.clear();
+  for (size_t t = 0; t < 6; ++t)
+    for (size_t f = 0; f < 12; ++f) {
+      const size_t src = (t * 7 + std::min<size_t>(f, 6)) * 3;
+      full.tracks.insert(full.tracks.end(), lagged.tracks.begin() + src, lagged.tracks.begin() + src + 3);
+      full.track_visible.push_back(1);
+    }
+  c.track.lag_fill = "hold";
+  const Batch held = collate({lagged}, c, false);
+  const Batch expected = collate({full}, c, false);
+  EXPECT_EQ(seen_frames(lagged, c), 12);
+  ASSERT_EQ(held.track_patches.shape(), (ag::Shape{6, 3, 12}));
+  ASSERT_EQ(held.track_patches.shape(), expected.track_patches.shape());
+  for (int64_t i = 0; i < held.track_patches.numel(); ++i)
+    ASSERT_EQ(held.track_patches.data<float>()[i], expected.track_patches.data<float>()[i]) << i;
+  for (int64_t i = 0; i < held.track_mask.numel(); ++i) EXPECT_EQ(held.track_mask.data<uint8_t>()[i], 0);
+  // "truncate" (the paper's) ignores the missing frames: 7 frames, 2 patches.
+  c.track.lag_fill = "truncate";
+  EXPECT_EQ(seen_frames(lagged, c), 7);
+  EXPECT_EQ(collate({lagged}, c, false).track_patches.shape(), (ag::Shape{6, 2, 12}));
+}
+
 }  // namespace
 }  // namespace histpol::policy
 

@@ -18,10 +18,16 @@ TEST(PolicyConfig, JsonRoundTrip) {
   PolicyConfig c = tracked();
   c.d_model = 64;
   c.track.history_window = 40;
+  c.track.lag_fill = "hold";
   c.cnn_channels = {8, 16};
   const PolicyConfig back = PolicyConfig::from_json(c.to_json());
   EXPECT_EQ(back.to_json(), c.to_json());
   EXPECT_EQ(back.track.history_window, 40);
+  EXPECT_EQ(back.track.lag_fill, "hold");
+  // Bundles written before the key existed truncate, as they were trained.
+  nlohmann::json old = c.to_json();
+  old["track"].erase("lag_fill");
+  EXPECT_EQ(PolicyConfig::from_json(old).track.lag_fill, "truncate");
 }
 
 TEST(PolicyConfig, ErrorsNameTheKey) {
@@ -48,6 +54,9 @@ TEST(PolicyConfig, ErrorsNameTheKey) {
   j = tracked().to_json();
   j["num_objects"] = 0;  // a history-aware policy needs tracks
   EXPECT_NE(message(j).find("num_objects"), std::string::npos) << message(j);
+  j = tracked().to_json();
+  j["track"]["lag_fill"] = "pad";
+  EXPECT_NE(message(j).find("track.lag_fill"), std::string::npos) << message(j);
 }
 
 }  // namespace
