@@ -26,8 +26,8 @@ int run_evaluate(EvaluateArgs& a) {
     std::cout << r.to_json().dump(2) << "\n";
     return kExitOk;
   }
-  std::printf("evaluate %s on %s (%lld samples, %lld episodes), open loop, tracks %d frames behind:\n", r.policy.c_str(),
-              r.split.c_str(), static_cast<long long>(r.samples), static_cast<long long>(r.episodes), r.lag);
+  std::printf("evaluate %s on %s (%lld samples, %lld episodes), open loop, tracks %d frames behind (%s):\n", r.policy.c_str(),
+              r.split.c_str(), static_cast<long long>(r.samples), static_cast<long long>(r.episodes), r.lag, r.lag_fill.c_str());
   std::printf("  %-22s %11s %12s %11s %10s\n", "", "position", "rotation", "gripper", "L1 (norm)");
   print_row("all chunk steps", r.all);
   print_row("chunk step 0", r.first_step);
@@ -47,6 +47,8 @@ void register_evaluate(CLI::App& root, CommandList& commands) {
   app->add_option("--split", o.split, "Episodes to evaluate on")->check(CLI::IsMember({"val", "train"}))->capture_default_str();
   app->add_option("--max-samples", o.max_samples, "Evaluate this many evenly spaced samples (0: all)")->check(CLI::NonNegativeNumber);
   app->add_option("--lag", o.lag, "Drop every sample's newest N track frames (a tracker N frames behind)")->check(CLI::NonNegativeNumber);
+  app->add_option("--lag-fill", o.lag_fill, "With --lag: truncate the history, or hold the last tracked frame (default: the bundle's)")
+      ->check(CLI::IsMember({"truncate", "hold"}));
   app->add_option("--threads", o.threads, "Threads")->check(CLI::Range(1, 64))->capture_default_str();
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the result as JSON");

@@ -30,6 +30,7 @@ class BundlePolicy : public ChunkPolicy {
     spec_.normalization = bundle_.normalization;
     spec_.demo_robot_s_max = bundle_.demo_robot_s_max;
     spec_.oracle_tracks = bundle_.oracle_tracks;
+    spec_.lag_fill = c.track.lag_fill;
     // The bundle's box (the demonstrations' TCP range plus a margin), never wider than the
     // runtime's default safe workspace.
     spec_.safety.workspace_min = bundle_.workspace_min.cwiseMax(spec_.safety.workspace_min);
@@ -68,8 +69,13 @@ class BundlePolicy : public ChunkPolicy {
 
 }  // namespace
 
-std::unique_ptr<ChunkPolicy> load_bundle_policy(const std::filesystem::path& dir) {
-  return std::make_unique<BundlePolicy>(policy::load_bundle(dir));
+std::unique_ptr<ChunkPolicy> load_bundle_policy(const std::filesystem::path& dir, const std::string& lag_fill) {
+  policy::Bundle bundle = policy::load_bundle(dir);
+  if (!lag_fill.empty()) {
+    bundle.config.track.lag_fill = lag_fill;
+    bundle.config.validate(dir.string());
+  }
+  return std::make_unique<BundlePolicy>(std::move(bundle));
 }
 
 }  // namespace histpol::runtime

@@ -10,6 +10,8 @@
 
 namespace histpol::runtime {
 
-std::unique_ptr<ChunkPolicy> load_bundle_policy(const std::filesystem::path& bundle_dir);
+// `lag_fill`, when not empty, replaces the bundle's track.lag_fill ("truncate" or "hold"): the
+// weights do not change, only how the frames a lagging tracker has not delivered are presented.
+std::unique_ptr<ChunkPolicy> load_bundle_policy(const std::filesystem::path& bundle_dir, const std::string& lag_fill = "");
 
 }  // namespace histpol::runtime

@@ -38,6 +38,7 @@ struct PolicySpec {
   SafetyOptions safety;                         // workspace box and per-step limits for the arm
   double demo_robot_s_max = 0;                  // longest demonstration's robot phase (0: unknown)
   bool oracle_tracks = false;                   // tracks from the simulator's ground truth (oracle_tracks.hpp)
+  std::string lag_fill = "truncate";            // frames not tracked yet: truncate | hold (policy_config.hpp)
 };
 
 class ChunkPolicy {

@@ -145,6 +145,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   r.tracking = tracking_mode_name(o.runtime.tracking.mode);
   r.track_step = o.runtime.tracking.track_step;
   r.latency_frames = o.runtime.tracking.latency_frames;
+  r.lag_fill = spec.lag_fill;
   r.inference_every = o.runtime.inference_every;
   r.ensemble = ensemble_mode_name(o.runtime.ensemble.mode);
   r.preload = o.runtime.preload;

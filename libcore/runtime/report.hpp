@@ -34,6 +34,7 @@ struct DeployReport {
   std::string task;
   std::string tracking = "sync";    // sync | async
   int track_step = 8, latency_frames = 0, inference_every = 4;
+  std::string lag_fill = "truncate";  // how the policy saw frames not tracked yet (truncate | hold)
   std::string ensemble = "act";
   bool preload = true;
   uint64_t seed = 0;                // trial k ran on seed + k

@@ -76,6 +76,7 @@ nlohmann::json EvaluateResult::to_json() const {
   return {{"policy", policy},
           {"split", split},
           {"lag", lag},
+          {"lag_fill", lag_fill},
           {"samples", samples},
           {"episodes", episodes},
           {"all", error_json(all)},
@@ -88,7 +89,11 @@ nlohmann::json EvaluateResult::to_json() const {
 EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   if (o.split != "val" && o.split != "train")
     throw Error("unknown split '" + o.split + "'", ErrorContext{{}, {}, "--split", "use val or train"});
-  const policy::Bundle bundle = policy::load_bundle(o.bundle);
+  policy::Bundle bundle = policy::load_bundle(o.bundle);
+  if (!o.lag_fill.empty()) {
+    bundle.config.track.lag_fill = o.lag_fill;
+    bundle.config.validate("--lag-fill");
+  }
   const dataset::TrackDataset ds = dataset::TrackDataset::open(o.dataset);
   check_compatible(bundle, ds, o);
   const dataset::Split split = o.split == "val" ? dataset::Split::kVal : dataset::Split::kTrain;
@@ -105,6 +110,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   r.policy = bundle.config.policy;
   r.split = o.split;
   r.lag = o.lag;
+  r.lag_fill = bundle.config.track.lag_fill;
   r.samples = count;
   ErrorSum all, first, start;
   std::vector<ErrorSum> by_step(static_cast<size_t>(H));

@@ -23,6 +23,7 @@ struct EvaluateOptions {
   // frames behind would; history never shorter than 1 frame): how much a policy's predictions
   // depend on fresh tracks, the open-loop view of deploy's asynchronous tracking.
   int lag = 0;
+  std::string lag_fill;                // not empty: replaces the bundle's track.lag_fill (truncate | hold)
   int threads = 2;
   int batch_size = 32;
   bool progress = true;
@@ -38,6 +39,7 @@ struct ActionError {
 struct EvaluateResult {
   std::string policy, split;
   int lag = 0;
+  std::string lag_fill;
   int64_t samples = 0, episodes = 0;
   ActionError all;                     // every sample, every chunk step
   ActionError first_step;              // chunk step 0 (the action executed next)

@@ -36,14 +36,19 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   r.policy_hz = 41.5;
   r.tracker_hz = 130.25;
   r.missing_frames = 2;
+  r.lag_fill = "hold";
   const nlohmann::json j = r.to_json();
   EXPECT_EQ(j.at("lag_frames").at("max"), 7);
+  EXPECT_EQ(j.at("lag_fill"), "hold");
   EXPECT_EQ(j.at("metrics").at("accumulated_sr").size(), 2u);
   const DeployReport back = DeployReport::from_json(j);
   EXPECT_EQ(back.to_json(), j);
   EXPECT_EQ(back.trials[0].decisions[1].choice, "stop");
   EXPECT_FALSE(back.trials[0].decisions[1].correct);
   EXPECT_THROW(DeployReport::from_json(nlohmann::json{{"format", "something-else"}}), Error);
+  nlohmann::json old = j;  // written before lag_fill existed: those runs truncated
+  old.erase("lag_fill");
+  EXPECT_EQ(DeployReport::from_json(old).lag_fill, "truncate");
   nlohmann::json broken = j;
   broken.erase("metrics");
   EXPECT_THROW(DeployReport::from_json(broken), Error);
