@@ -5,13 +5,15 @@
 # each on seeds disjoint from the training seeds.
 #   Result 1: HistACT vs ACT (synchronous tracking): decision accuracy with and without history;
 #             HistACT on oracle tracks bounds what a perfect tracker would give.
-#   Result 2: asynchronous tracking with and without random-drop augmentation (paper Table III).
+#   Result 2: asynchronous tracking with and without random-drop augmentation (paper Table III),
+#             also with LATENCY more frames of lag, truncated or held (track.lag_fill).
 # Usage: bash scripts/experiment_policies.sh [OUT]
 #   env: TASKS, DEMOS (50), STEPS (8000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 4),
 #        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
 #        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
-#        (default "act hist_act hist_act_nodrop hist_act_oracle")
+#        (default "act hist_act hist_act_nodrop hist_act_oracle"), LATENCY (extra tracker lag in
+#        frames for the slow-tracker rows of Result 2, default 8)
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
 # training wall times to OUT/<task>/train_times.txt.
 set -euo pipefail
@@ -27,6 +29,7 @@ se3=${SE3:-0}
 threads=${THREADS:-1}
 parallel=${PARALLEL:-2}
 policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
+latency=${LATENCY:-8}
 fit_m=${FIT-0.05}
 fit=${fit_m:+--fit-workspace $fit_m}
 histpol=build/bin/histpol
@@ -88,10 +91,11 @@ for task in $tasks; do
     [ -f "$d/bundle_$name/bundle.json" ] && "$histpol" evaluate "$d/bundle_$name" --dataset "$d/$ds" --quiet --json \
       > "$d/reports/evaluate_$name.json"
   done
-  deploy() {  # bundle, tracking, label
-    [ -f "$d/bundle_$1/bundle.json" ] || return 0
-    [ -f "$d/reports/$3.json" ] || "$histpol" deploy "$d/bundle_$1" --robot "sim:$task" --trials "$trials" \
-      --tracking "$2" --label "$3" --report "$d/reports/$3.json" --quiet
+  deploy() {  # bundle, tracking, label, extra deploy flags...
+    local bundle=$1 tracking=$2 label=$3; shift 3
+    [ -f "$d/bundle_$bundle/bundle.json" ] || return 0
+    [ -f "$d/reports/$label.json" ] || "$histpol" deploy "$d/bundle_$bundle" --robot "sim:$task" --trials "$trials" \
+      --tracking "$tracking" --label "$label" --report "$d/reports/$label.json" --quiet "$@"
   }
   deploy act sync ACT
   deploy hist_act sync HistACT
@@ -99,13 +103,19 @@ for task in $tasks; do
   deploy hist_act_nodrop sync "HistACT-no-drop-sync"
   deploy hist_act_nodrop async "HistACT-no-drop-async"
   deploy hist_act async "HistACT-drop-async"
+  # A slower tracker (the paper's): LATENCY more frames of lag, with the history truncated (the
+  # paper's) or held (track.lag_fill "hold": the same weights, docs/policies.md).
+  deploy hist_act_nodrop async "HistACT-no-drop-async+$latency" --track-latency "$latency" --lag-fill truncate
+  deploy hist_act async "HistACT-drop-async+$latency" --track-latency "$latency" --lag-fill truncate
+  deploy hist_act_nodrop async "HistACT-no-drop-hold-async+$latency" --track-latency "$latency" --lag-fill hold
   reports() { for r in "$@"; do [ -f "$d/reports/$r.json" ] && echo "$d/reports/$r.json"; done; }
   {
     echo "### $task: Result 1 (synchronous tracking)"
     "$histpol" deploy --compare $(reports ACT HistACT HistACT-oracle)
     if [ -f "$d/reports/HistACT-no-drop-sync.json" ]; then
       echo "### $task: Result 2 (tracking lag and random drop)"
-      "$histpol" deploy --compare $(reports HistACT-no-drop-sync HistACT-no-drop-async HistACT-drop-async)
+      "$histpol" deploy --compare $(reports HistACT-no-drop-sync HistACT-no-drop-async HistACT-drop-async \
+        "HistACT-no-drop-async+$latency" "HistACT-drop-async+$latency" "HistACT-no-drop-hold-async+$latency")
     fi
     cat "$d/train_times.txt"
   } | tee -a "$out/tables.txt"
