@@ -53,23 +53,34 @@ void conv2d_direct_backward_weight(const ConvShape& s, const float* gy, const fl
 enum class Layout { kNchw, kNhwc };
 // y = the convolution + bias (bias may be null), then max(y, 0) when relu. Bit-identical to the
 // im2col path (same k order and blocks, same bias add) wherever its GEMM splits C rather than k.
-// col: null, or (a layer with few channels, conv2d_nhwc_col_width > 0) M x col_width floats
-// that receive the im2col matrix, rows zero-padded, which the forward multiplies and the weight
-// gradient reuses (taps of 3 channels are too short to gather twice).
+// col: null, or for a layer with few channels (conv2d_nhwc_col_width > 0: C < 16, an RGB stem)
+// M x col_width floats that receive the im2col matrix, rows zero-padded. The forward writes it
+// block by block and multiplies each block in place while it is in L2 (taps of 3 floats are too
+// short to gather into panels); the weight gradient reuses it.
 void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, const float* bias,
                          float* y, Layout y_layout = Layout::kNchw, bool relu = false,
                          float* col = nullptr);
-// The row width of the im2col matrix the forward writes for this layer, or 0 when it gathers
-// straight into the GEMM's panels (C >= 16).
+// The row width of that matrix (K rounded up to whole 32-wide panels), or 0 when the layer
+// gathers straight into the GEMM's panels (C >= 16).
 int64_t conv2d_nhwc_col_width(const ConvShape& s);
 // dx = the input gradient (overwritten).
 void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx,
                                 Layout gy_layout = Layout::kNchw);
 // dw [O, K] = the weight gradient in w's permuted layout (overwritten). Samples are summed in
 // fixed chunks, added in chunk order, so the result does not depend on the thread count.
+// What the weight gradient computes on its way through an NHWC gy, which it reads exactly once
+// (conv2d_nhwc_output_grad in the same pass): gy masked by relu_y > 0 (the fused ReLU's output;
+// null: unmasked) is what it multiplies, masked receives that masked gradient, bias_grad its sum
+// over pixels (each may be null), summed in fixed 256-pixel blocks added in order.
+struct OutputGradFusion {
+  const float* relu_y = nullptr;
+  float* masked = nullptr;
+  float* bias_grad = nullptr;
+};
 // col: the forward's im2col matrix when it wrote one (then x is not read), else null.
 void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw,
-                                 Layout gy_layout = Layout::kNchw, const float* col = nullptr);
+                                 Layout gy_layout = Layout::kNchw, const float* col = nullptr,
+                                 const OutputGradFusion& fusion = {});
 // For an NHWC output gradient gy [M, O] of a convolution with a fused ReLU (y its output; null:
 // no ReLU): gm = gy where y > 0, else 0 (gm may be null when y is), and db[o] = the sum of
 // gm[:, o] (db may be null), summed in fixed row chunks added in order (thread-count

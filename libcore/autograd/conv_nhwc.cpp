@@ -271,30 +271,26 @@ void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, con
   const int64_t blocks = (M + kRows - 1) / kRows;
   parallel_for(blocks, 1, [&](int64_t b0, int64_t b1) {
     thread_local std::vector<float> block_buf;
-    float* out = y_layout == Layout::kNhwc ? nullptr : grow(block_buf, kRows * O);
+    float* out = grow(block_buf, kRows * O);
     for (int64_t blk = b0; blk < b1; ++blk) {
       const int64_t m0 = blk * kRows, rows = std::min(kRows, M - m0);
-      auto pack = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* dst) {
-        if (col == nullptr) {
-          pack_x_rows(s, x, m0 + first, count, p0, kc, dst);
-          return;
-        }
-        for (int64_t ir = 0; ir < count; ir += kMR) {
-          pack_transposed(col + (m0 + first + ir) * kcol + p0, kcol, std::min(kMR, count - ir), kc,
-                          dst + ir * kc, kMR);
-        }
-      };
-      if (col) {  // this block's im2col rows, written while the block is about to use them
-        for (int64_t r = 0; r < rows; ++r) {
-          im2col_row(s, x, origin_of(s, m0 + r), col + (m0 + r) * kcol, kcol);
-        }
+      float* dst = y_layout == Layout::kNhwc ? y + m0 * O : out;
+      if (col) {
+        // Few channels: the block's im2col rows (kcol wide, zero-padded), written just before
+        // the GEMM reads them from L2, in place (few output columns: no packed copy of A).
+        float* rows_of = col + m0 * kcol;
+        for (int64_t r = 0; r < rows; ++r) im2col_row(s, x, origin_of(s, m0 + r), rows_of + r * kcol, kcol);
+        sgemm_prepacked(false, rows, O, K, rows_of, kcol, pw, dst, O, false);
+      } else {
+        auto pack = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* d) {
+          pack_x_rows(s, x, m0 + first, count, p0, kc, d);
+        };
+        sgemm_prepacked_b(rows, O, K, pack, pw, dst, O, false);
       }
       if (y_layout == Layout::kNhwc) {
-        sgemm_prepacked_b(rows, O, K, pack, pw, y + m0 * O, O, false);
-        bias_relu(y + m0 * O, rows, O, bias, relu);
+        bias_relu(dst, rows, O, bias, relu);
         continue;
       }
-      sgemm_prepacked_b(rows, O, K, pack, pw, out, O, false);
       if (relu) bias_relu(out, rows, O, bias, true);
       for (int64_t r = 0; r < rows;) {  // one run of rows per sample
         const int64_t n = (m0 + r) / P, pix = (m0 + r) % P, len = std::min(P - pix, rows - r);
@@ -357,11 +353,51 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
 }
 
 void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw,
-                                 Layout gy_layout, const float* col) {
+                                 Layout gy_layout, const float* col,
+                                 const OutputGradFusion& fusion) {
   const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O;
   const int64_t kcol = conv2d_nhwc_col_width(s);
   const int64_t mpad = (O + kMR - 1) / kMR * kMR;
   count_gemm_flops(2 * O * K * M);
+  const bool fused = gy_layout == Layout::kNhwc &&
+                     (fusion.relu_y || fusion.masked || fusion.bias_grad);
+  const int64_t kblocks = (M + kSgemmKBlock - 1) / kSgemmKBlock;
+  Tensor bias_partial = fusion.bias_grad ? Tensor::empty({kblocks, O}) : Tensor();
+  float* bias_pp = fusion.bias_grad ? bias_partial.data<float>() : nullptr;
+  // One k block of A (pixels [q, q + kc), every output channel) from an NHWC gy: each pixel's
+  // O channels are masked, stored to fusion.masked, summed into the block's bias partial and
+  // spread over the MR-row panels, in one pass.
+  auto pack_g_fused = [&](int64_t q, int64_t kc, float* dst) {
+    thread_local std::vector<float> buf;
+    float* row = grow(buf, 2 * (O + 16));
+    float* acc = row + O + 16;
+    std::fill_n(acc, O, 0.f);
+    const __m512 zero = _mm512_setzero_ps();
+    for (int64_t p = 0; p < kc; ++p) {
+      const float* g = gy + (q + p) * O;
+      const float* yr = fusion.relu_y ? fusion.relu_y + (q + p) * O : nullptr;
+      float* gm = fusion.masked ? fusion.masked + (q + p) * O : nullptr;
+      for (int64_t o = 0; o < O; o += 16) {
+        const auto m = static_cast<__mmask16>(O - o >= 16 ? 0xFFFFu : (1u << (O - o)) - 1u);
+        __m512 v = _mm512_maskz_loadu_ps(m, g + o);
+        if (yr) v = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(_mm512_maskz_loadu_ps(m, yr + o), zero, _CMP_GT_OQ), v);
+        if (gm) _mm512_mask_storeu_ps(gm + o, m, v);
+        _mm512_storeu_ps(row + o, v);
+        _mm512_storeu_ps(acc + o, _mm512_add_ps(_mm512_loadu_ps(acc + o), v));
+      }
+      // Full 16-lane stores: the 4 lanes past a panel row land in the next pixel's slot, which
+      // its own store overwrites; only a panel's last pixel stores through a mask.
+      for (int64_t ir = 0; ir < O; ir += kMR) {
+        float* d = dst + ir * kc + p * kMR;
+        if (p + 1 < kc) {
+          _mm512_storeu_ps(d, _mm512_loadu_ps(row + ir));
+        } else {
+          copy_short(row + ir, std::min(kMR, O - ir), d);
+        }
+      }
+    }
+    if (bias_pp) std::copy_n(acc, O, bias_pp + q / kSgemmKBlock * O);
+  };
   // A = G^T: rows o, k the pixels [q0 + p0, q0 + p0 + kc); a transposing copy of gy's channel
   // planes, sample by sample, or (NHWC gy) MR contiguous channels of each pixel.
   auto pack_g = [&](int64_t q0, int64_t first, int64_t count, int64_t p0, int64_t kc,
@@ -385,8 +421,12 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
   // A for pixels [q0, q0 + pixels), whole, in pack_a_all's layout (k block by k block).
   auto prepack_g = [&](int64_t q0, int64_t pixels, int64_t blk0, int64_t blk1, float* packed) {
     for (int64_t blk = blk0; blk < blk1; ++blk) {
-      const int64_t pc = blk * kSgemmKBlock;
-      pack_g(q0, 0, O, pc, std::min(kSgemmKBlock, pixels - pc), packed + pc * mpad);
+      const int64_t pc = blk * kSgemmKBlock, kc = std::min(kSgemmKBlock, pixels - pc);
+      if (fused) {
+        pack_g_fused(q0 + pc, kc, packed + pc * mpad);
+      } else {
+        pack_g(q0, 0, O, pc, kc, packed + pc * mpad);
+      }
     }
   };
   // B = X: rows the pixels, columns (kh, kw, c) from k0 on, copied as contiguous runs.
@@ -433,6 +473,14 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
     };
     sgemm_panels(O, nk, pixels, packed_g, nullptr, pack_slab, out + k0, K, false);
   };
+  auto finish_bias = [&] {
+    if (!bias_pp) return;
+    for (int64_t o = 0; o < O; ++o) {
+      float v = 0.f;
+      for (int64_t b = 0; b < kblocks; ++b) v += bias_pp[b * O + o];
+      fusion.bias_grad[o] = v;
+    }
+  };
   if (M < 4 * std::max(O, K)) {
     // A short reduction (deep layers, few pixels): one product, split by column slabs of 64
     // (each summed over all pixels, so the split never changes a value), A packed once.
@@ -446,6 +494,7 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
         product(0, M, pg, sl * kSlab, std::min(kSlab, K - sl * kSlab), dw);
       }
     });
+    finish_bias();
     return;
   }
   // A long reduction: fixed chunks of whole k blocks of pixels (a shape-only choice), each with
@@ -476,6 +525,7 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
       dw[i] = v;
     }
   });
+  finish_bias();
 }
 
 void conv2d_nhwc_output_grad(int64_t M, int64_t O, const float* gy, const float* y, float* gm,
@@ -526,7 +576,7 @@ void conv2d_nhwc_backward_input(const ConvShape&, const float*, const float*, fl
   std::abort();
 }
 void conv2d_nhwc_backward_weight(const ConvShape&, const float*, const float*, float*, Layout,
-                                 const float*) {
+                                 const float*, const OutputGradFusion&) {
   std::abort();
 }
 void conv2d_nhwc_output_grad(int64_t, int64_t, const float*, const float*, float*, float*) {

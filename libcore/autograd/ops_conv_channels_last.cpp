@@ -102,15 +102,29 @@ Var conv2d_channels_last(const Var& x, const Var& weight, const Var& bias, int64
   const Var& b_or_x = has_bias ? bias : x;
   return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape(), sx = x.shape()](
                                                     const Tensor& gout, GradNode& n) {
-    // The gradient at the pre-activation (the ReLU's mask), and the bias gradient, in one pass.
+    // The gradient at the pre-activation (the ReLU's mask) and the bias gradient come out of
+    // the weight gradient's pass over gout (or, with no weight gradient, a pass of their own).
     const bool bias_grad = has_bias && n.needs(2);
-    Tensor gm = relu ? Tensor::empty({M, O}) : Tensor();
+    Tensor gm = relu && n.needs(0) ? Tensor::empty({M, O}) : Tensor();
     Tensor db = bias_grad ? Tensor::empty({O}) : Tensor();
-    if (relu || bias_grad) {
-      detail::conv2d_nhwc_output_grad(M, O, gout.data<float>(),
-                                      relu ? keep_y.data<float>() : nullptr,
-                                      relu ? gm.data<float>() : nullptr,
-                                      bias_grad ? db.data<float>() : nullptr);
+    const detail::OutputGradFusion fusion{relu ? keep_y.data<float>() : nullptr,
+                                          gm.defined() ? gm.data<float>() : nullptr,
+                                          bias_grad ? db.data<float>() : nullptr};
+    if (n.needs(1)) {
+      Tensor dw_perm = Tensor::empty({O, K});
+      detail::conv2d_nhwc_backward_weight(
+          s, gout.data<float>(), keep_x.defined() ? keep_x.data<float>() : nullptr,
+          dw_perm.data<float>(), detail::Layout::kNhwc,
+          keep_col.defined() ? keep_col.data<float>() : nullptr, fusion);
+      write_grad<float>(n, 1, sw, [&](float* dw, bool acc) {
+        permute_weight(dw_perm.data<float>(), dw, O, C, KK, true, acc);
+      });
+    } else if (gm.defined() || bias_grad) {
+      // No weight gradient to ride on. The mask needs somewhere to go even when only the bias
+      // gradient is wanted.
+      Tensor masked = relu && !gm.defined() ? Tensor::empty({M, O}) : gm;
+      detail::conv2d_nhwc_output_grad(M, O, gout.data<float>(), fusion.relu_y,
+                                      relu ? masked.data<float>() : nullptr, fusion.bias_grad);
     }
     if (bias_grad) {
       write_grad<float>(n, 2, Shape{O}, [&](float* d, bool acc) {
@@ -118,17 +132,8 @@ Var conv2d_channels_last(const Var& x, const Var& weight, const Var& bias, int64
         for (int64_t o = 0; o < O; ++o) d[o] = acc ? d[o] + v[o] : v[o];
       });
     }
-    const float* pg = relu ? gm.data<float>() : gout.data<float>();
-    if (n.needs(1)) {
-      Tensor dw_perm = Tensor::empty({O, K});
-      detail::conv2d_nhwc_backward_weight(
-          s, pg, keep_x.defined() ? keep_x.data<float>() : nullptr, dw_perm.data<float>(),
-          detail::Layout::kNhwc, keep_col.defined() ? keep_col.data<float>() : nullptr);
-      write_grad<float>(n, 1, sw, [&](float* dw, bool acc) {
-        permute_weight(dw_perm.data<float>(), dw, O, C, KK, true, acc);
-      });
-    }
     if (n.needs(0)) {
+      const float* pg = relu ? gm.data<float>() : gout.data<float>();
       Tensor dx = Tensor::empty(sx);
       detail::conv2d_nhwc_backward_input(s, pg, keep_w.data<float>(), dx.data<float>(),
                                          detail::Layout::kNhwc);

@@ -107,12 +107,13 @@ void run(const std::string& shape, const Args& args) {
   const double peak = args.threads * args.fma_flops_per_cycle * args.clock_ghz;
   std::printf(
       "%-6s %9.2f ms/step  %7.2f GFLOP/step  %7.1f GFLOP/s  %5.1f%% of %.0f GFLOP/s peak  "
-      "cpu %.2f ms/step  params %lld  buffer mallocs/step %.2f  heap allocs/step %.2f  [%s]\n",
+      "cpu %.2f ms/step  params %lld  buffer mallocs/step %.2f  heap allocs/step %.2f  "
+      "min %.2f ms, cpu-min %.2f ms  [%s]\n",
       shape.c_str(), median, gflop, gflop / (median / 1e3), 100.0 * gflop / (median / 1e3) / peak,
       peak, cpu_ms[cpu_ms.size() / 2], static_cast<long long>(flat.size()),
       static_cast<double>(pool_after.system_allocations - pool_before.system_allocations) /
           args.steps,
-      heap, m->description.c_str());
+      heap, ms.front(), cpu_ms.front(), m->description.c_str());
   std::fflush(stdout);
 }
 
