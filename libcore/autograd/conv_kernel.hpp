@@ -57,35 +57,37 @@ enum class Layout { kNchw, kNhwc };
 // M x col_width floats that receive the im2col matrix, rows zero-padded. The forward writes it
 // block by block and multiplies each block in place while it is in L2 (taps of 3 floats are too
 // short to gather into panels); the weight gradient reuses it.
+// relu_mask (NHWC with relu only; may be null): receives the ReLU's mask, bit o % 16 of word
+// [m * relu_mask_words(O) + o / 16] set where y[m, o] > 0: a 32nd of y for the backward to read.
 void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, const float* bias,
                          float* y, Layout y_layout = Layout::kNchw, bool relu = false,
-                         float* col = nullptr);
+                         float* col = nullptr, uint16_t* relu_mask = nullptr);
+constexpr int64_t relu_mask_words(int64_t O) { return (O + 15) / 16; }
 // The row width of that matrix (K rounded up to whole 32-wide panels), or 0 when the layer
 // gathers straight into the GEMM's panels (C >= 16).
 int64_t conv2d_nhwc_col_width(const ConvShape& s);
 // dx = the input gradient (overwritten).
+// relu_mask (NHWC gy only; may be null): the forward's ReLU mask, applied to gy as it is packed.
 void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx,
-                                Layout gy_layout = Layout::kNchw);
+                                Layout gy_layout = Layout::kNchw,
+                                const uint16_t* relu_mask = nullptr);
 // dw [O, K] = the weight gradient in w's permuted layout (overwritten). Samples are summed in
 // fixed chunks, added in chunk order, so the result does not depend on the thread count.
-// What the weight gradient computes on its way through an NHWC gy, which it reads exactly once
-// (conv2d_nhwc_output_grad in the same pass): gy masked by relu_y > 0 (the fused ReLU's output;
-// null: unmasked) is what it multiplies, masked receives that masked gradient, bias_grad its sum
-// over pixels (each may be null), summed in fixed 256-pixel blocks added in order.
+// What the weight gradient computes on its way through an NHWC gy, which it reads exactly once:
+// gy masked by relu_mask (the forward's ReLU mask; null: unmasked) is what it multiplies, and
+// bias_grad (may be null) receives its sum over pixels, summed in fixed 256-pixel blocks added
+// in order (thread-count independent).
 struct OutputGradFusion {
-  const float* relu_y = nullptr;
-  float* masked = nullptr;
+  const uint16_t* relu_mask = nullptr;
   float* bias_grad = nullptr;
 };
 // col: the forward's im2col matrix when it wrote one (then x is not read), else null.
 void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const float* x, float* dw,
                                  Layout gy_layout = Layout::kNchw, const float* col = nullptr,
                                  const OutputGradFusion& fusion = {});
-// For an NHWC output gradient gy [M, O] of a convolution with a fused ReLU (y its output; null:
-// no ReLU): gm = gy where y > 0, else 0 (gm may be null when y is), and db[o] = the sum of
-// gm[:, o] (db may be null), summed in fixed row chunks added in order (thread-count
-// independent).
-void conv2d_nhwc_output_grad(int64_t M, int64_t O, const float* gy, const float* y, float* gm,
-                             float* db);
+// db[o] = the sum over m of gy[m, o] masked by relu_mask (null: unmasked), for an NHWC gy
+// [M, O] (a layer with no weight gradient to ride on), in the same fixed blocks and order.
+void conv2d_nhwc_bias_grad(int64_t M, int64_t O, const float* gy, const uint16_t* relu_mask,
+                           float* db);
 
 }  // namespace histpol::ag::detail

@@ -233,10 +233,12 @@ Tensor pack_weight(bool trans_b, const float* w, int64_t ldb, int64_t n, int64_t
   return packed;
 }
 
-// rows x O block of y (row stride O) += bias, then max(., 0) when relu: in place, in L2.
-void bias_relu(float* y, int64_t rows, int64_t O, const float* bias, bool relu) {
+// rows x O block of y (row stride O) += bias, then max(., 0) when relu: in place, in L2. mask
+// (may be null) receives relu_mask_words(O) words per row, bit set where the result is > 0.
+void bias_relu(float* y, int64_t rows, int64_t O, const float* bias, bool relu, uint16_t* mask) {
   if (bias == nullptr && !relu) return;
   const __m512 zero = _mm512_setzero_ps();
+  const int64_t words = relu_mask_words(O);
   for (int64_t r = 0; r < rows; ++r) {
     float* row = y + r * O;
     for (int64_t o = 0; o < O; o += 16) {
@@ -244,9 +246,15 @@ void bias_relu(float* y, int64_t rows, int64_t O, const float* bias, bool relu) 
       __m512 v = _mm512_maskz_loadu_ps(m, row + o);
       if (bias) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, bias + o));
       if (relu) v = _mm512_max_ps(v, zero);
+      if (mask) mask[r * words + o / 16] = _mm512_mask_cmp_ps_mask(m, v, zero, _CMP_GT_OQ);
       _mm512_mask_storeu_ps(row + o, m, v);
     }
   }
+}
+
+// The mask bits of row m for channels [o, o + 16).
+inline __mmask16 mask_bits(const uint16_t* mask, int64_t words, int64_t m, int64_t o) {
+  return mask ? static_cast<__mmask16>(mask[m * words + o / 16]) : static_cast<__mmask16>(0xFFFFu);
 }
 
 }  // namespace
@@ -257,7 +265,8 @@ int64_t conv2d_nhwc_col_width(const ConvShape& s) {
 }
 
 void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, const float* bias,
-                         float* y, Layout y_layout, bool relu, float* col) {
+                         float* y, Layout y_layout, bool relu, float* col,
+                         uint16_t* relu_mask) {
   const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, M = s.N * P, O = s.O;
   const int64_t kcol = conv2d_nhwc_col_width(s);
   // B = W^T [K, O]: w is stored [O, K].
@@ -288,10 +297,11 @@ void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, con
         sgemm_prepacked_b(rows, O, K, pack, pw, dst, O, false);
       }
       if (y_layout == Layout::kNhwc) {
-        bias_relu(dst, rows, O, bias, relu);
+        bias_relu(dst, rows, O, bias, relu,
+                  relu_mask ? relu_mask + m0 * relu_mask_words(O) : nullptr);
         continue;
       }
-      if (relu) bias_relu(out, rows, O, bias, true);
+      if (relu) bias_relu(out, rows, O, bias, true, nullptr);
       for (int64_t r = 0; r < rows;) {  // one run of rows per sample
         const int64_t n = (m0 + r) / P, pix = (m0 + r) % P, len = std::min(P - pix, rows - r);
         transpose_add(out + r * O, len, O, O, y + n * O * P + pix, P, relu ? nullptr : bias);
@@ -302,7 +312,7 @@ void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, con
 }
 
 void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float* w, float* dx,
-                                Layout gy_layout) {
+                                Layout gy_layout, const uint16_t* relu_mask) {
   const int64_t K = s.C * s.KH * s.KW, P = s.OH * s.OW, O = s.O, C = s.C;
   // B = W [O, K], stored as is.
   const Tensor packed_w = pack_weight(false, w, K, K, O);
@@ -326,8 +336,24 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
           for (int64_t ir = 0; ir < count; ir += kMR) {
             const int64_t mr = std::min(kMR, count - ir);
             float* d = dst + ir * kc;
-            if (gy_layout == Layout::kNhwc) {
+            if (gy_layout == Layout::kNhwc && relu_mask == nullptr) {
               pack_transposed(gy + (n * P + r0 + first + ir) * O + p0, O, mr, kc, d, kMR);
+              continue;
+            }
+            if (gy_layout == Layout::kNhwc) {  // masked rows into L1 first, then transposed
+              thread_local std::vector<float> rows_buf;
+              float* tmp = grow(rows_buf, kMR * (kc + 16));
+              const int64_t words = relu_mask_words(O);
+              for (int64_t i = 0; i < mr; ++i) {
+                const int64_t m = n * P + r0 + first + ir + i;
+                const float* g = gy + m * O + p0;
+                for (int64_t c = 0; c < kc; c += 16) {  // p0 is a multiple of 16 (k blocks)
+                  const auto lanes = static_cast<__mmask16>(kc - c >= 16 ? 0xFFFFu : (1u << (kc - c)) - 1u);
+                  const __mmask16 keep = lanes & mask_bits(relu_mask, words, m, p0 + c);
+                  _mm512_storeu_ps(tmp + i * kc + c, _mm512_maskz_loadu_ps(keep, g + c));
+                }
+              }
+              pack_transposed(tmp, kc, mr, kc, d, kMR);
               continue;
             }
             const float* src = gy + (n * O + p0) * P + r0 + first + ir;
@@ -359,29 +385,24 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
   const int64_t kcol = conv2d_nhwc_col_width(s);
   const int64_t mpad = (O + kMR - 1) / kMR * kMR;
   count_gemm_flops(2 * O * K * M);
-  const bool fused = gy_layout == Layout::kNhwc &&
-                     (fusion.relu_y || fusion.masked || fusion.bias_grad);
+  const bool fused = gy_layout == Layout::kNhwc && (fusion.relu_mask || fusion.bias_grad);
+  const int64_t words = relu_mask_words(O);
   const int64_t kblocks = (M + kSgemmKBlock - 1) / kSgemmKBlock;
   Tensor bias_partial = fusion.bias_grad ? Tensor::empty({kblocks, O}) : Tensor();
   float* bias_pp = fusion.bias_grad ? bias_partial.data<float>() : nullptr;
   // One k block of A (pixels [q, q + kc), every output channel) from an NHWC gy: each pixel's
-  // O channels are masked, stored to fusion.masked, summed into the block's bias partial and
-  // spread over the MR-row panels, in one pass.
+  // O channels are masked, summed into the block's bias partial and spread over the MR-row
+  // panels, in one pass.
   auto pack_g_fused = [&](int64_t q, int64_t kc, float* dst) {
     thread_local std::vector<float> buf;
     float* row = grow(buf, 2 * (O + 16));
     float* acc = row + O + 16;
     std::fill_n(acc, O, 0.f);
-    const __m512 zero = _mm512_setzero_ps();
     for (int64_t p = 0; p < kc; ++p) {
       const float* g = gy + (q + p) * O;
-      const float* yr = fusion.relu_y ? fusion.relu_y + (q + p) * O : nullptr;
-      float* gm = fusion.masked ? fusion.masked + (q + p) * O : nullptr;
       for (int64_t o = 0; o < O; o += 16) {
         const auto m = static_cast<__mmask16>(O - o >= 16 ? 0xFFFFu : (1u << (O - o)) - 1u);
-        __m512 v = _mm512_maskz_loadu_ps(m, g + o);
-        if (yr) v = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(_mm512_maskz_loadu_ps(m, yr + o), zero, _CMP_GT_OQ), v);
-        if (gm) _mm512_mask_storeu_ps(gm + o, m, v);
+        const __m512 v = _mm512_maskz_loadu_ps(m & mask_bits(fusion.relu_mask, words, q + p, o), g + o);
         _mm512_storeu_ps(row + o, v);
         _mm512_storeu_ps(acc + o, _mm512_add_ps(_mm512_loadu_ps(acc + o), v));
       }
@@ -528,39 +549,27 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
   finish_bias();
 }
 
-void conv2d_nhwc_output_grad(int64_t M, int64_t O, const float* gy, const float* y, float* gm,
-                             float* db) {
-  // Fixed chunks of rows (a shape-only choice) with private bias partials, added in order.
-  constexpr int64_t kChunk = 512;
-  const int64_t chunks = (M + kChunk - 1) / kChunk;
-  Tensor partial = db ? Tensor::empty({chunks, O}) : Tensor();
-  float* pp = db ? partial.data<float>() : nullptr;
-  parallel_for(chunks, 1, [&](int64_t c0, int64_t c1) {
-    const __m512 zero = _mm512_setzero_ps();
-    thread_local std::vector<float> acc_buf;
-    float* acc = grow(acc_buf, O + 16);
-    for (int64_t ci = c0; ci < c1; ++ci) {
-      const int64_t m0 = ci * kChunk, m1 = std::min(M, m0 + kChunk);
-      std::fill_n(acc, O, 0.f);
-      for (int64_t r = m0; r < m1; ++r) {  // row by row: every stream is read once, in order
+void conv2d_nhwc_bias_grad(int64_t M, int64_t O, const float* gy, const uint16_t* relu_mask,
+                           float* db) {
+  const int64_t kblocks = (M + kSgemmKBlock - 1) / kSgemmKBlock, words = relu_mask_words(O);
+  Tensor partial = Tensor::empty({kblocks, O + 16});
+  float* pp = partial.data<float>();
+  parallel_for(kblocks, 1, [&](int64_t b0, int64_t b1) {
+    for (int64_t b = b0; b < b1; ++b) {
+      float* acc = pp + b * (O + 16);
+      for (int64_t o = 0; o < O; o += 16) _mm512_storeu_ps(acc + o, _mm512_setzero_ps());
+      for (int64_t r = b * kSgemmKBlock; r < std::min(M, (b + 1) * kSgemmKBlock); ++r) {
         for (int64_t o = 0; o < O; o += 16) {
           const auto m = static_cast<__mmask16>(O - o >= 16 ? 0xFFFFu : (1u << (O - o)) - 1u);
-          __m512 g = _mm512_maskz_loadu_ps(m, gy + r * O + o);
-          if (y) {
-            const __m512 v = _mm512_maskz_loadu_ps(m, y + r * O + o);
-            g = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(v, zero, _CMP_GT_OQ), g);
-            _mm512_mask_storeu_ps(gm + r * O + o, m, g);
-          }
-          _mm512_mask_storeu_ps(acc + o, m, _mm512_add_ps(_mm512_maskz_loadu_ps(m, acc + o), g));
+          const __m512 v = _mm512_maskz_loadu_ps(m & mask_bits(relu_mask, words, r, o), gy + r * O + o);
+          _mm512_storeu_ps(acc + o, _mm512_add_ps(_mm512_loadu_ps(acc + o), v));
         }
       }
-      if (pp) std::copy_n(acc, O, pp + ci * O);
     }
   });
-  if (!db) return;
   for (int64_t o = 0; o < O; ++o) {
     float v = 0.f;
-    for (int64_t ci = 0; ci < chunks; ++ci) v += pp[ci * O + o];
+    for (int64_t b = 0; b < kblocks; ++b) v += pp[b * (O + 16) + o];
     db[o] = v;
   }
 }
@@ -569,17 +578,18 @@ void conv2d_nhwc_output_grad(int64_t M, int64_t O, const float* gy, const float*
 
 int64_t conv2d_nhwc_col_width(const ConvShape&) { return 0; }
 void conv2d_nhwc_forward(const ConvShape&, const float*, const float*, const float*, float*,
-                         Layout, bool, float*) {
+                         Layout, bool, float*, uint16_t*) {
   std::abort();
 }
-void conv2d_nhwc_backward_input(const ConvShape&, const float*, const float*, float*, Layout) {
+void conv2d_nhwc_backward_input(const ConvShape&, const float*, const float*, float*, Layout,
+                                const uint16_t*) {
   std::abort();
 }
 void conv2d_nhwc_backward_weight(const ConvShape&, const float*, const float*, float*, Layout,
                                  const float*, const OutputGradFusion&) {
   std::abort();
 }
-void conv2d_nhwc_output_grad(int64_t, int64_t, const float*, const float*, float*, float*) {
+void conv2d_nhwc_bias_grad(int64_t, int64_t, const float*, const uint16_t*, float*) {
   std::abort();
 }
 

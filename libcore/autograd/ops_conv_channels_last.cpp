@@ -1,11 +1,13 @@
 // Channels-last convolution: activations stay [N, H, W, C] from layer to layer, so the NHWC
 // implicit GEMM (conv_nhwc.cpp) reads its input and writes its output with no layout transpose,
 // and the bias and a ReLU are its epilogue. The reference is the composition with conv2d.
+#include <algorithm>
 #include <string>
 
 #include "libcore/autograd/conv_kernel.hpp"
 #include "libcore/autograd/layout_transpose.hpp"
 #include "libcore/autograd/ops.hpp"
+#include "libcore/autograd/parallel.hpp"
 
 namespace histpol::ag {
 namespace {
@@ -28,18 +30,21 @@ Var swap_inner(const Var& x, int64_t A, int64_t B, const Shape& out_shape) {
 // back, adding into dst when accumulate.
 void permute_weight(const float* src, float* dst, int64_t O, int64_t C, int64_t KK, bool inverse,
                     bool accumulate) {
-  for (int64_t o = 0; o < O; ++o) {
-    for (int64_t c = 0; c < C; ++c) {
-      for (int64_t t = 0; t < KK; ++t) {
-        const int64_t torch_at = (o * C + c) * KK + t, ours_at = (o * KK + t) * C + c;
-        if (!inverse) {
-          dst[ours_at] = src[torch_at];
-        } else {
-          dst[torch_at] = accumulate ? dst[torch_at] + src[ours_at] : src[ours_at];
+  // Over output channels on both threads: done serially, it was a few % of a CNN step.
+  parallel_for(O, std::max<int64_t>(1, 16384 / (C * KK)), [&](int64_t lo, int64_t hi) {
+    for (int64_t o = lo; o < hi; ++o) {
+      for (int64_t c = 0; c < C; ++c) {
+        for (int64_t t = 0; t < KK; ++t) {
+          const int64_t torch_at = (o * C + c) * KK + t, ours_at = (o * KK + t) * C + c;
+          if (!inverse) {
+            dst[ours_at] = src[torch_at];
+          } else {
+            dst[torch_at] = accumulate ? dst[torch_at] + src[ours_at] : src[ours_at];
+          }
         }
       }
     }
-  }
+  });
 }
 
 }  // namespace
@@ -91,40 +96,43 @@ Var conv2d_channels_last(const Var& x, const Var& weight, const Var& bias, int64
   // Few input channels: the forward writes the im2col matrix, and the weight gradient reuses it.
   const int64_t col_width = detail::conv2d_nhwc_col_width(s);
   Tensor col = col_width > 0 ? Tensor::empty({M, col_width}) : Tensor();
+  // The ReLU's mask, one bit an output, is all the backward needs of the output.
+  const bool any_grad = grad_enabled() && (x.requires_grad() || weight.requires_grad() ||
+                                           (has_bias && bias.requires_grad()));
+  Tensor mask = relu && any_grad ? Tensor::empty({M * detail::relu_mask_words(O) * 2}, DType::kU8)
+                                 : Tensor();
+  auto mask_of = [](const Tensor& t) {
+    return t.defined() ? reinterpret_cast<uint16_t*>(const_cast<uint8_t*>(t.data<uint8_t>())) : nullptr;
+  };
   detail::conv2d_nhwc_forward(s, x.data().data<float>(), w_perm.data<float>(),
                               has_bias ? bias.data().data<float>() : nullptr, out.data<float>(),
                               detail::Layout::kNhwc, relu,
-                              col_width > 0 ? col.data<float>() : nullptr);
+                              col_width > 0 ? col.data<float>() : nullptr, mask_of(mask));
   Tensor keep_col = weight.requires_grad() ? col : Tensor();
   Tensor keep_x = weight.requires_grad() && col_width == 0 ? x.data() : Tensor();
   Tensor keep_w = x.requires_grad() ? w_perm : Tensor();
-  Tensor keep_y = relu ? out : Tensor();
+
   const Var& b_or_x = has_bias ? bias : x;
   return Var::make(out, {&x, &weight, &b_or_x}, [=, sw = weight.shape(), sx = x.shape()](
                                                     const Tensor& gout, GradNode& n) {
-    // The gradient at the pre-activation (the ReLU's mask) and the bias gradient come out of
-    // the weight gradient's pass over gout (or, with no weight gradient, a pass of their own).
+    // The ReLU's mask and the bias gradient ride on the weight gradient's pass over gout (or,
+    // with no weight gradient, the bias gradient takes a pass of its own); the input gradient
+    // applies the mask as it packs gout.
     const bool bias_grad = has_bias && n.needs(2);
-    Tensor gm = relu && n.needs(0) ? Tensor::empty({M, O}) : Tensor();
     Tensor db = bias_grad ? Tensor::empty({O}) : Tensor();
-    const detail::OutputGradFusion fusion{relu ? keep_y.data<float>() : nullptr,
-                                          gm.defined() ? gm.data<float>() : nullptr,
-                                          bias_grad ? db.data<float>() : nullptr};
+    const uint16_t* relu_mask = mask_of(mask);
     if (n.needs(1)) {
       Tensor dw_perm = Tensor::empty({O, K});
       detail::conv2d_nhwc_backward_weight(
           s, gout.data<float>(), keep_x.defined() ? keep_x.data<float>() : nullptr,
           dw_perm.data<float>(), detail::Layout::kNhwc,
-          keep_col.defined() ? keep_col.data<float>() : nullptr, fusion);
+          keep_col.defined() ? keep_col.data<float>() : nullptr,
+          {relu_mask, bias_grad ? db.data<float>() : nullptr});
       write_grad<float>(n, 1, sw, [&](float* dw, bool acc) {
         permute_weight(dw_perm.data<float>(), dw, O, C, KK, true, acc);
       });
-    } else if (gm.defined() || bias_grad) {
-      // No weight gradient to ride on. The mask needs somewhere to go even when only the bias
-      // gradient is wanted.
-      Tensor masked = relu && !gm.defined() ? Tensor::empty({M, O}) : gm;
-      detail::conv2d_nhwc_output_grad(M, O, gout.data<float>(), fusion.relu_y,
-                                      relu ? masked.data<float>() : nullptr, fusion.bias_grad);
+    } else if (bias_grad) {
+      detail::conv2d_nhwc_bias_grad(M, O, gout.data<float>(), relu_mask, db.data<float>());
     }
     if (bias_grad) {
       write_grad<float>(n, 2, Shape{O}, [&](float* d, bool acc) {
@@ -133,10 +141,9 @@ Var conv2d_channels_last(const Var& x, const Var& weight, const Var& bias, int64
       });
     }
     if (n.needs(0)) {
-      const float* pg = relu ? gm.data<float>() : gout.data<float>();
       Tensor dx = Tensor::empty(sx);
-      detail::conv2d_nhwc_backward_input(s, pg, keep_w.data<float>(), dx.data<float>(),
-                                         detail::Layout::kNhwc);
+      detail::conv2d_nhwc_backward_input(s, gout.data<float>(), keep_w.data<float>(),
+                                         dx.data<float>(), detail::Layout::kNhwc, relu_mask);
       n.add_grad(0, dx);
     }
   });

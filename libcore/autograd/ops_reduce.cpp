@@ -73,11 +73,14 @@ Var sum(const Var& a, int64_t dim, bool keepdim) {
       Tensor gx = Tensor::empty(shape, g.dtype());
       const T* pg = g.data<T>();
       T* px = gx.data<T>();
-      for (int64_t i = 0; i < ax.outer; ++i) {
-        for (int64_t j = 0; j < ax.n; ++j) {
-          std::copy_n(pg + i * ax.inner, ax.inner, px + (i * ax.n + j) * ax.inner);
-        }
-      }
+      parallel_for(ax.outer, std::max<int64_t>(1, kElementwiseGrain / (ax.n * ax.inner + 1)),
+                   [&](int64_t b, int64_t e) {
+                     for (int64_t i = b; i < e; ++i) {
+                       for (int64_t j = 0; j < ax.n; ++j) {
+                         std::copy_n(pg + i * ax.inner, ax.inner, px + (i * ax.n + j) * ax.inner);
+                       }
+                     }
+                   });
       n.add_grad(0, gx);
     });
   });

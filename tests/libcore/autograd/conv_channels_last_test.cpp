@@ -28,17 +28,19 @@ struct CaseCL {
 };
 
 // Forward and all three gradients of sum(conv2d_channels_last(x, w, b) * r) in float32 on path.
-ConvResult run_cl(const CaseCL& c, detail::ConvPath path, bool x_grad = true, uint32_t seed = 41) {
+ConvResult run_cl(const CaseCL& c, detail::ConvPath path, bool x_grad = true, uint32_t seed = 41,
+                  bool w_grad = true) {
   detail::set_conv_path(path);
   Var x(random_tensor(c.x, seed, -1, 1, DType::kF32), x_grad);
-  Var w(random_tensor(c.w, seed + 1, -1, 1, DType::kF32), true);
+  Var w(random_tensor(c.w, seed + 1, -1, 1, DType::kF32), w_grad);
   Var b = c.bias ? Var(random_tensor({c.w[0]}, seed + 2, -1, 1, DType::kF32), true) : Var();
   Var y = conv2d_channels_last(x, w, b, c.stride, c.padding, c.relu);
   Var r(random_tensor(y.shape(), seed + 3, -1, 1, DType::kF32));
   sum(y * r).backward();
   detail::set_conv_path(detail::ConvPath::kAuto);
   return {y.data().to_vector(), x_grad ? x.grad().to_vector() : std::vector<double>{},
-          w.grad().to_vector(), c.bias ? b.grad().to_vector() : std::vector<double>{}};
+          w_grad ? w.grad().to_vector() : std::vector<double>{},
+          c.bias ? b.grad().to_vector() : std::vector<double>{}};
 }
 
 bool have_kernels() {
@@ -95,6 +97,19 @@ TEST(ConvChannelsLast, WithoutInputGradient) {
     const ConvResult got = run_cl(c, detail::ConvPath::kAuto, false);
     expect_near(got.y, want.y, 1e-6, "y");
     expect_near(got.dw, want.dw, 1e-5, "dw");
+    expect_near(got.db, want.db, 1e-5, "db");
+  }
+}
+
+TEST(ConvChannelsLast, FrozenWeight) {
+  if (!have_kernels()) GTEST_SKIP() << "no AVX-512 kernel in this build";
+  // No weight gradient: the bias gradient and the ReLU's mask take their own paths.
+  for (const CaseCL& c : {CaseCL{{2, 9, 9, 32}, {40, 32, 3, 3}, 2, 1, true, true},
+                          CaseCL{{2, 9, 9, 32}, {40, 32, 3, 3}, 1, 1, true, false}}) {
+    const ConvResult want = run_cl(c, detail::ConvPath::kIm2col, true, 43, false);
+    const ConvResult got = run_cl(c, detail::ConvPath::kAuto, true, 43, false);
+    expect_near(got.y, want.y, 1e-6, "y");
+    expect_near(got.dx, want.dx, 1e-5, "dx");
     expect_near(got.db, want.db, 1e-5, "db");
   }
 }
