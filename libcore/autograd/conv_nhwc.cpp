@@ -369,7 +369,11 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
               const int64_t h = org.h + kh, wi = org.w + kw;
               if (h < 0 || h >= s.H || wi < 0 || wi >= s.W) continue;
               float* d = dxn + (h * s.W + wi) * C;
-              for (int64_t c = 0; c < C; ++c) d[c] += src[c];
+              for (int64_t c = 0; c < C; c += 16) {
+                const auto m = static_cast<__mmask16>(C - c >= 16 ? 0xFFFFu : (1u << (C - c)) - 1u);
+                _mm512_mask_storeu_ps(d + c, m, _mm512_add_ps(_mm512_maskz_loadu_ps(m, d + c),
+                                                              _mm512_maskz_loadu_ps(m, src + c)));
+              }
             }
           }
         }

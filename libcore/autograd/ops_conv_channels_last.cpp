@@ -3,6 +3,7 @@
 // and the bias and a ReLU are its epilogue. The reference is the composition with conv2d.
 #include <algorithm>
 #include <string>
+#include <vector>
 
 #include "libcore/autograd/conv_kernel.hpp"
 #include "libcore/autograd/layout_transpose.hpp"
@@ -27,21 +28,23 @@ Var swap_inner(const Var& x, int64_t A, int64_t B, const Shape& out_shape) {
 }
 
 // [O, C, KH, KW] -> [O, KH, KW, C] (inverse = false), the NHWC kernels' (kh, kw, c) k order, or
-// back, adding into dst when accumulate.
+// back, adding into dst when accumulate: a [C, KK] <-> [KK, C] transpose per output channel.
 void permute_weight(const float* src, float* dst, int64_t O, int64_t C, int64_t KK, bool inverse,
                     bool accumulate) {
-  // Over output channels on both threads: done serially, it was a few % of a CNN step.
   parallel_for(O, std::max<int64_t>(1, 16384 / (C * KK)), [&](int64_t lo, int64_t hi) {
+    thread_local std::vector<float> tmp_buf;
+    if (static_cast<int64_t>(tmp_buf.size()) < C * KK) tmp_buf.resize(static_cast<size_t>(C * KK));
     for (int64_t o = lo; o < hi; ++o) {
-      for (int64_t c = 0; c < C; ++c) {
-        for (int64_t t = 0; t < KK; ++t) {
-          const int64_t torch_at = (o * C + c) * KK + t, ours_at = (o * KK + t) * C + c;
-          if (!inverse) {
-            dst[ours_at] = src[torch_at];
-          } else {
-            dst[torch_at] = accumulate ? dst[torch_at] + src[ours_at] : src[ours_at];
-          }
-        }
+      const float* s = src + o * C * KK;
+      float* d = dst + o * C * KK;
+      if (!inverse) {
+        detail::transpose_tiles(s, C, KK, d, static_cast<const float*>(nullptr));
+      } else if (!accumulate) {
+        detail::transpose_tiles(s, KK, C, d, static_cast<const float*>(nullptr));
+      } else {
+        float* t = tmp_buf.data();
+        detail::transpose_tiles(s, KK, C, t, static_cast<const float*>(nullptr));
+        for (int64_t i = 0; i < C * KK; ++i) d[i] += t[i];
       }
     }
   });
