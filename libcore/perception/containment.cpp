@@ -6,40 +6,99 @@ using detail::damped;
 using detail::depth_at;
 using detail::ObjectState;
 
-// Its container is the object whose surface covered most of it while both stood still for a few
+namespace {
+constexpr size_t kMaxCoverSamples = 16;
+constexpr double kStill_m = 0.01, kStill_rad = 0.1;
+
+// The container moved less than a few jitters since T_from (its surface centroid, and its
+// rotation: T's own translation moves with any rotation about the distant base origin).
+bool still(const SurfaceModel& surface, const Eigen::Matrix4d& T_from, const Eigen::Matrix4d& T_to) {
+  const Eigen::Vector3d moved = geometry::transform_point(T_to, surface.centroid) - geometry::transform_point(T_from, surface.centroid);
+  const Eigen::Matrix3d R = T_to.topLeftCorner<3, 3>() * T_from.topLeftCorner<3, 3>().transpose();
+  return moved.norm() < kStill_m && Eigen::AngleAxisd(R).angle() < kStill_rad;
+}
+}  // namespace
+
+// Where the object at its pose is not seen: the measured 3D points in front of (or, for an
+// object of distinctive colour, at the depth of but not showing) its in-view surface. The toy
+// dropped into a box lies right behind the box's front wall, which the depth alone takes for the
+// toy; its colour tells them apart.
+OnlineTracker::State::Cover OnlineTracker::State::cover_of(const ObjectState& o, const TrackerFrame& f) {
+  Cover c;
+  const bool by_color = opt.color_redetect && o.color.distinctive();
+  const cv::Mat* grid = by_color ? &color_frame(f) : nullptr;
+  std::vector<Eigen::Vector3d> all;
+  for (const Eigen::Vector3d& m : o.surface.points) {
+    const Eigen::Vector3d Xc = geometry::transform_point(view->T_cam_base, geometry::transform_point(o.T, m));
+    if (Xc.z() <= 0) continue;
+    const Eigen::Vector2d uv = cam.project(Xc);
+    if (!cam.in_image(uv)) continue;
+    const double z = depth_at(f.depth, uv.x(), uv.y(), depth_scale);
+    if (z <= 0) continue;
+    ++c.in_view;
+    if (z > Xc.z() + opt.inlier_m) {
+      ++c.through;
+      continue;
+    }
+    const bool agrees = std::abs(z - Xc.z()) < opt.inlier_m;
+    if (agrees && (!grid || o.color.matches(*grid, uv.x(), uv.y()))) {
+      ++c.seen;
+      continue;
+    }
+    all.push_back(lift(cv::Point2f(static_cast<float>(uv.x()), static_cast<float>(uv.y())), z, view->T_base_cam));
+  }
+  const size_t step = std::max<size_t>(1, (all.size() + kMaxCoverSamples - 1) / kMaxCoverSamples);
+  for (size_t i = 0; i < all.size(); i += step) c.X_base.push_back(all[i]);
+  c.covered = static_cast<int>(all.size());
+  return c;
+}
+
+// Its container is the object whose surface covers most of it while both stand still for a few
 // frames (it is kept until the object is seen again); an object merely passing in front (a lid
 // the hand carries over a box) is moving all the while and never becomes one. It stays lost (its
 // points invisible) until it is seen again.
-void OnlineTracker::State::follow_occluding_object(ObjectState& o, const std::vector<Eigen::Matrix4d>& T_before) {
-  const std::vector<Eigen::Vector3d>& covering = o.occluder.X_base;
+void OnlineTracker::State::follow_occluding_object(ObjectState& o, const std::vector<Eigen::Matrix4d>& T_before,
+                                                   const TrackerFrame& f) {
+  // Once established, the object keeps its pose relative to the container, whatever covers it
+  // this frame (the hand that lifts the box covers the object inside too, the lid on top may
+  // cover it more than the box) and however the container's own track moves (held, carried,
+  // lost and found again).
+  if (contained(o)) {
+    const Eigen::Matrix4d T = objects[static_cast<size_t>(o.container)].T * o.in_container;
+    if (moving_prediction(o.T, T)) o.T = T, o.contact_step = true;
+    return;
+  }
   int cover = -1;
-  const DepthScore d = score_pose(o.surface, o.T, *view, opt.inlier_m);
-  const int occluded = d.in_view - d.support - d.through;
+  const Cover c = cover_of(o, f);
   // Covered where it is: not partly seen (still there), not seen through (already gone).
-  if (covering.size() >= 4 && d.in_view > 0 && d.support <= std::max(2, d.in_view / 10) && 5 * occluded >= 4 * d.in_view)
-    for (size_t b = 0; b < objects.size() && cover < 0; ++b) {
+  if (c.X_base.size() >= 4 && c.in_view > 0 && c.seen <= std::max(2, c.in_view / 10) && 5 * c.covered >= 4 * c.in_view) {
+    size_t most = 0;
+    for (size_t b = 0; b < objects.size(); ++b) {
       const ObjectState& p = objects[b];
       if (&p == &o || p.lost_frames > 0) continue;
       size_t on_p = 0;
-      for (const Eigen::Vector3d& X : covering) {
+      for (const Eigen::Vector3d& X : c.X_base) {
         SurfaceModel one;
         one.points = {X};
         on_p += in_contact(one, Eigen::Matrix4d::Identity(), p.surface, T_before[b], opt.contact_m);
       }
-      if (2 * on_p >= covering.size()) cover = static_cast<int>(b);
+      if (2 * on_p >= c.X_base.size() && on_p > most) cover = static_cast<int>(b), most = on_p;
     }
-  if (cover >= 0 && !moving_prediction(T_before[static_cast<size_t>(cover)], objects[static_cast<size_t>(cover)].T)) {
-    o.contained_frames = o.container == cover ? o.contained_frames + 1 : 1;
-    o.container = cover;
-    o.in_container = rigid_inverse(objects[static_cast<size_t>(cover)].T) * o.T;
-    return;
   }
-  // Once established, the object keeps its pose relative to the container, whatever covers it
-  // this frame (the hand that lifts the box covers the object inside too) and however the
-  // container's own track moves (held, carried, lost and found again).
-  if (!contained(o)) return;
-  const Eigen::Matrix4d T = objects[static_cast<size_t>(o.container)].T * o.in_container;
-  if (moving_prediction(o.T, T)) o.T = T, o.contact_step = true;
+  if (cover >= 0) {
+    // Standing still is judged against where the container stood when it first covered the
+    // object (its track jitters by a few millimetres from frame to frame; one passing in front
+    // moves centimetres).
+    const Eigen::Matrix4d& T_cover = objects[static_cast<size_t>(cover)].T;
+    if (o.container == cover && still(objects[static_cast<size_t>(cover)].surface, o.container_anchor, T_cover)) {
+      ++o.contained_frames;
+    } else {
+      o.contained_frames = 1;
+      o.container_anchor = T_cover;
+    }
+    o.container = cover;
+    o.in_container = rigid_inverse(T_cover) * o.T;
+  }
 }
 
 }  // namespace histpol::perception

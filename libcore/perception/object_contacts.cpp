@@ -18,7 +18,7 @@ void OnlineTracker::State::follow_contacts(const std::vector<Eigen::Matrix4d>& T
     // An object hidden inside a container keeps its pose in the container (containment.cpp):
     // touching the container's walls, it would otherwise be re-placed by their motion.
     if (contained(o)) {
-      follow_occluding_object(o, T_before);
+      follow_occluding_object(o, T_before, f);
       continue;
     }
     const int own = depth_support(o, o.T);
@@ -36,7 +36,7 @@ void OnlineTracker::State::follow_contacts(const std::vector<Eigen::Matrix4d>& T
         best_score = d.support - d.through, best_T = T, best_motion = motion, found = true;
     }
     if (found) place(o, best_T, damped(best_motion, opt.velocity_damping), f), o.contact_step = true;
-    else if (o.lost_frames > 0) follow_occluding_object(o, T_before);
+    else if (o.lost_frames > 0) follow_occluding_object(o, T_before, f);
     else o.container = -1, o.contained_frames = 0;
   }
 }

@@ -6,6 +6,9 @@ namespace histpol::perception {
 using detail::damped;
 using detail::depth_at;
 using detail::ObjectState;
+namespace {
+constexpr double kMaxSink_m = 0.015;  // as the motion fit's no-sink check (point_tracker.cpp)
+}  // namespace
 
 // An object that started on the table and is neither held nor carried settles back onto it
 // when it floats above its resting height: a box set down by the hand slides vertically along
@@ -13,8 +16,15 @@ using detail::ObjectState;
 // object dropped into a box falls out of view. The lowered pose must explain the depth as
 // well as the current one, so a visibly lifted object stays where it is seen.
 void OnlineTracker::State::settle(ObjectState& o) {
-  if (!opt.support_prior || !o.on_table || o.attached || o.hand_carried || o.contact_step || o.surface.points.empty())
-    return;
+  if (!opt.support_prior || !o.on_table || o.attached || o.surface.points.empty()) return;
+  // Nothing sinks into the table, whatever moved it (the hand's motion, a touching object's): a
+  // box the hand carries and sets down would otherwise end below the table, out of contact with
+  // its own lid. (Not for an object in the gripper, whose surface model a rotation can lower.)
+  if (const double sunk = o.rest_z - detail::lowest_z(o, o.T); sunk > kMaxSink_m) {
+    o.T(2, 3) += sunk;
+    o.velocity(2, 3) = std::max(0.0, o.velocity(2, 3));
+  }
+  if (o.hand_carried || o.contact_step) return;
   // Let go of by the hand and lost at once: it fell, whatever the hand's surface at its last
   // pose shows (the hand, not the gripper, had it).
   const bool released = o.hand_carried_before && !o.hand_carried && o.lost_frames > 0;

@@ -54,6 +54,7 @@ struct ObjectState {
   int container = -1;                // the object it is hidden inside (follow_occluding_object)
   int contained_frames = 0;
   Eigen::Matrix4d in_container = Eigen::Matrix4d::Identity();  // its pose in the container's frame
+  Eigen::Matrix4d container_anchor = Eigen::Matrix4d::Identity();  // the container's pose when it first covered it
   bool contact_step = false;  // moved with a touching object this frame
   // Support: an object that started on the table and is not carried rests on it (gravity along
   // the base frame's -z), which fixes what neither Lucas-Kanade nor the depth sees.
@@ -144,7 +145,12 @@ struct OnlineTracker::State {
   // object_contacts.cpp
   void follow_contacts(const std::vector<Eigen::Matrix4d>& T_before, const TrackerFrame& f);
   // containment.cpp
-  void follow_occluding_object(ObjectState& o, const std::vector<Eigen::Matrix4d>& T_before);
+  void follow_occluding_object(ObjectState& o, const std::vector<Eigen::Matrix4d>& T_before, const TrackerFrame& f);
+  struct Cover {
+    int in_view = 0, seen = 0, through = 0, covered = 0;
+    std::vector<Eigen::Vector3d> X_base;  // a sample of the covering points (base frame)
+  };
+  Cover cover_of(const ObjectState& o, const TrackerFrame& f);
   // Lost inside a container that held still around it for a few frames.
   static bool contained(const ObjectState& o) { return o.lost_frames > 0 && o.container >= 0 && o.contained_frames >= 3; }
   // support_prior.cpp

@@ -1,12 +1,13 @@
 // Containment on guess_hard: the toy's track, at the robot's start, ends nearest the box that
-// holds it — exactly so for oracle tracks, and for the 3D tracker on a full-size episode in which
-// the hand hides the toy, drops it into a box, closes it and shuffles the boxes (seed 9 of the
-// 50-episode measurement in docs/results.md; the tracker must carry the toy into its box by its
-// colour and keep it there through the shuffle).
+// holds it — exactly so for oracle tracks, and for the 3D tracker on full-size episodes in which
+// the hand hides the toy, drops it into a box, closes it and shuffles the boxes (seeds of the
+// 50-episode measurement in docs/results.md: 9, where the tracker must carry the toy into its box
+// by its colour and keep it there through the shuffle; 3 and 8, which it used to get wrong).
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <filesystem>
+#include <map>
 
 #include "formats/ingest/ingest.hpp"
 #include "libcore/perception/track_stage.hpp"
@@ -19,13 +20,13 @@ namespace histpol::trackeval {
 namespace {
 namespace fs = std::filesystem;
 
-const fs::path& guess_hard_store() {
-  static const fs::path store = [] {
-    const fs::path root = test::scratch_dir("containment");  // removed when the program exits
+// A one-episode guess_hard store for `seed`, tracked (3D) and with oracle tracks; made once.
+fs::path make_store(uint64_t seed) {
+    const fs::path root = test::scratch_dir("containment_" + std::to_string(seed));  // removed when the program exits
     sim::RecordOptions r;
     r.task = "guess_hard";
     r.episodes = 1;
-    r.seed = 9;
+    r.seed = seed;
     r.depth_noise = true;
     r.threads = 1;
     r.out = root / "rec";
@@ -45,13 +46,17 @@ const fs::path& guess_hard_store() {
     oracle.store = io.out;
     write_oracle_tracks(oracle);
     return io.out;
-  }();
-  return store;
 }
 
-EvalReport evaluate(const std::string& variant) {
+const fs::path& guess_hard_store(uint64_t seed) {
+  static std::map<uint64_t, fs::path> stores;
+  if (!stores.count(seed)) stores[seed] = make_store(seed);
+  return stores.at(seed);
+}
+
+EvalReport evaluate(const std::string& variant, uint64_t seed = 9) {
   EvalOptions e;
-  e.store = guess_hard_store();
+  e.store = guess_hard_store(seed);
   e.variant = variant;
   return evaluate_tracks(e);
 }
@@ -76,6 +81,24 @@ TEST(Containment, TrackerCarriesTheToyIntoItsBoxAndThroughTheShuffle) {
   EXPECT_GE(toy, 0.9);
   EXPECT_GE(all, 0.7);
   std::printf("guess_hard seed 9: toy %.1f %%, all objects %.1f %% within 2 cm\n", 100 * toy, 100 * all);
+}
+
+// Seed 3: the closed box's lid covers the toy inside as much as the box does, and the box's track
+// jitters by millimetres while it stands; the toy must still be found contained in the box and
+// stay with it when the hand then carries the box off.
+TEST(Containment, TrackerKeepsTheToyInItsBoxWhenTheLidAlsoCoversIt) {
+  const EvalReport r = evaluate("3d", 3);
+  EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/toy")).within_2cm, 0.9);
+}
+
+// Seed 8: the hand carries the toy's box to the spare place and the box's track is lost there; it
+// must not sink into the table (it would lose contact with its own lid, which the tracker follows
+// back to the box's new place), so the toy riding in it ends in the right box.
+TEST(Containment, TrackerFollowsACarriedBoxByItsLidInsteadOfSinkingIt) {
+  const EvalReport r = evaluate("3d", 8);
+  EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/box_1")).within_2cm, 0.6);
 }
 
 }  // namespace
