@@ -6,10 +6,15 @@
 #
 #   scripts/bench_autograd.sh                 # build/ tree, 2 threads, 5 rounds
 #   BUILD_DIR=build-ag ROUNDS=3 THREADS=2 SHAPES=a,b,c scripts/bench_autograd.sh
+#   SHAPES=c,c-nchw ...     # c-nchw: the same CNN through the NCHW convolution (ours only)
 #
 # PyTorch comes from Debian's python3-torch (benchmark only; apt-get install python3-torch
 # libopenblas0-pthread). OPENBLAS_CORETYPE/OPENBLAS_L2_SIZE are unset for the PyTorch runs so
-# it uses its best OpenBLAS kernels (see ../shared/reference/performance-notes.md).
+# it uses its best OpenBLAS kernels (see ../shared/reference/performance-notes.md), and glibc's
+# mmap/trim thresholds are raised: PyTorch's CPU allocator takes every tensor from malloc, and
+# with the defaults a step of (c) run on its own returns its large blocks to the kernel and
+# page-faults them back in every step (measured: 133 -> 47 ms CPU per step on one thread), a
+# cost PyTorch only escapes when an earlier, larger shape has moved glibc's thresholds up.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${BUILD_DIR:-build}
@@ -39,6 +44,7 @@ for ((r = 1; r <= ROUNDS; r++)); do
     | tee -a "$tmp/ours.txt" | sed "s/^/# round $r ours: /"
   if ((have_torch)); then
     env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE OMP_NUM_THREADS="$THREADS" \
+      MALLOC_MMAP_THRESHOLD_=268435456 MALLOC_TRIM_THRESHOLD_=1073741824 \
       "$TORCH_PYTHON" scripts/bench_autograd_torch.py --threads "$THREADS" --steps "$STEPS" \
       --warmup "$WARMUP" --shapes "$SHAPES" | tee -a "$tmp/torch.txt" | sed "s/^/# round $r torch: /"
   fi

@@ -71,10 +71,10 @@ def cnn_model():
     return model, lambda: F.mse_loss(model(img), target)
 
 
-# "b-mha" is histpol's unfused variant of (b); PyTorch has only the plain path, so both map to
-# the same PyTorch model.
+# "b-mha" and "c-nchw" are histpol's other implementations of (b) and (c) (plain attention, NCHW
+# convolutions); PyTorch has one of each, so both names map to the same PyTorch model.
 MODELS = {"a": transformer_model, "b": track_encoder_model, "b-mha": track_encoder_model,
-          "c": cnn_model}
+          "c": cnn_model, "c-nchw": cnn_model}
 
 
 def main():

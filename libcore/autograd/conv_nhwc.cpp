@@ -51,10 +51,25 @@ const float* zeros(int64_t count) {
 struct Origin {
   int64_t n, h, w;
 };
-inline Origin origin_of(const ConvShape& s, int64_t m) {
-  const int64_t P = s.OH * s.OW, n = m / P, pix = m % P;
-  return {n, pix / s.OW * s.SH - s.PH, pix % s.OW * s.SW - s.PW};
-}
+// The origins of consecutive output pixels from m on, without a division per pixel (three
+// 64-bit divisions a pixel were a few % of a CNN step).
+struct OriginCursor {
+  OriginCursor(const ConvShape& s, int64_t m) : s_(s) {
+    const int64_t P = s.OH * s.OW, pix = m % P;
+    n_ = m / P, oh_ = pix / s.OW, ow_ = pix % s.OW;
+  }
+  Origin get() const { return {n_, oh_ * s_.SH - s_.PH, ow_ * s_.SW - s_.PW}; }
+  void next() {
+    if (++ow_ < s_.OW) return;
+    ow_ = 0;
+    if (++oh_ < s_.OH) return;
+    oh_ = 0, ++n_;
+  }
+
+ private:
+  const ConvShape& s_;
+  int64_t n_, oh_, ow_;
+};
 // The C channels that tap (kh, kw) of a pixel reads, or null in the padding.
 inline const float* tap_ptr(const ConvShape& s, const float* x, const Origin& o, int64_t kh,
                             int64_t kw) {
@@ -208,7 +223,8 @@ void pack_x_rows(const ConvShape& s, const float* x, int64_t m0, int64_t count, 
   for (int64_t ir = 0; ir < count; ir += kMR) {
     const int64_t mr = std::min(kMR, count - ir);
     Origin org[kMR];
-    for (int64_t i = 0; i < mr; ++i) org[i] = origin_of(s, m0 + ir + i);
+    OriginCursor cur(s, m0 + ir);
+    for (int64_t i = 0; i < mr; ++i, cur.next()) org[i] = cur.get();
     float* d = dst + ir * kc;
     for (int64_t p = p0; p < p0 + kc;) {
       const int64_t tap = p / s.C, c0 = p % s.C, len = std::min(s.C - c0, p0 + kc - p);
@@ -288,7 +304,8 @@ void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, con
         // Few channels: the block's im2col rows (kcol wide, zero-padded), written just before
         // the GEMM reads them from L2, in place (few output columns: no packed copy of A).
         float* rows_of = col + m0 * kcol;
-        for (int64_t r = 0; r < rows; ++r) im2col_row(s, x, origin_of(s, m0 + r), rows_of + r * kcol, kcol);
+        OriginCursor cur(s, m0);
+        for (int64_t r = 0; r < rows; ++r, cur.next()) im2col_row(s, x, cur.get(), rows_of + r * kcol, kcol);
         sgemm_prepacked(false, rows, O, K, rows_of, kcol, pw, dst, O, false);
       } else {
         auto pack = [&](int64_t first, int64_t count, int64_t p0, int64_t kc, float* d) {
@@ -361,8 +378,9 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
           }
         };
         sgemm_prepacked_b(rows, K, O, pack_g, pw, slab, K, false);
-        for (int64_t r = 0; r < rows; ++r) {
-          const Origin org = origin_of(s, n * P + r0 + r);
+        OriginCursor cur(s, n * P + r0);
+        for (int64_t r = 0; r < rows; ++r, cur.next()) {
+          const Origin org = cur.get();
           const float* src = slab + r * K;
           for (int64_t kh = 0; kh < s.KH; ++kh) {
             for (int64_t kw = 0; kw < s.KW; ++kw, src += C) {
@@ -470,7 +488,8 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
     }
     thread_local std::vector<Origin> org_buf;
     Origin* org = grow(org_buf, kc);
-    for (int64_t p = 0; p < kc; ++p) org[p] = origin_of(s, q0 + p0 + p);
+    OriginCursor cur(s, q0 + p0);
+    for (int64_t p = 0; p < kc; ++p, cur.next()) org[p] = cur.get();
     for (int64_t jr = 0; jr < count; jr += kNR) {
       const int64_t j0 = k0 + first + jr, nr = std::min(kNR, count - jr);
       float* d = dst + jr * kc;
