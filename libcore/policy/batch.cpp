@@ -51,6 +51,21 @@ int64_t seen_frames(const dataset::Sample& s, const PolicyConfig& c) {
   return c.track.lag_fill == "hold" ? s.history + s.drop : s.history;
 }
 
+const float* seen_tracks(const dataset::Sample& s, const PolicyConfig& c, std::vector<float>& storage) {
+  const int64_t L = seen_frames(s, c);
+  if (L == s.history) return s.tracks.data();
+  // "hold": the frames not tracked yet repeat the last tracked one.
+  const int64_t tracks = static_cast<int64_t>(s.num_objects) * s.points_per_object;
+  storage.resize(static_cast<size_t>(tracks * L * 3));
+  for (int64_t t = 0; t < tracks; ++t) {
+    const float* src = s.tracks.data() + t * s.history * 3;
+    float* dst = storage.data() + t * L * 3;
+    std::copy(src, src + s.history * 3, dst);
+    for (int64_t f = s.history; f < L; ++f) std::copy(src + (s.history - 1) * 3, src + s.history * 3, dst + f * 3);
+  }
+  return storage.data();
+}
+
 Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c, bool with_actions, bool with_track_patches) {
   Batch b;
   b.size = static_cast<int64_t>(samples.size());
@@ -105,15 +120,9 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
     const int64_t begin = window > 0 ? std::max<int64_t>(0, L - window) : 0;
     const int64_t frames = L - begin;
     const int64_t n = num_patches(frames, P);
+    const float* all_tracks = with_track_patches ? seen_tracks(s, c, held) : nullptr;
     for (int track = 0; track < N * K && with_track_patches; ++track) {
-      const float* xyz = s.tracks.data() + static_cast<size_t>(track) * s.history * 3;
-      if (L > s.history) {
-        // "hold": the frames not tracked yet repeat the last tracked one.
-        held.assign(xyz, xyz + s.history * 3);
-        for (int64_t f = s.history; f < L; ++f) held.insert(held.end(), xyz + (s.history - 1) * 3, xyz + s.history * 3);
-        xyz = held.data();
-      }
-      xyz += begin * 3;
+      const float* xyz = all_tracks + (static_cast<size_t>(track) * L + begin) * 3;
       if (begin > 0) {
         // The window baseline sees its window only: displacements from the window's first frame.
         rebased.assign(xyz, xyz + frames * 3);

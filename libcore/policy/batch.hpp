@@ -37,6 +37,9 @@ void patchify_track(const float* frames_xyz, int64_t frames, int patch, float* o
 // Frames of a sample's tracks the policy sees: its history, plus, with track.lag_fill "hold",
 // the `drop` newest frames the tracker has not delivered, each repeating the last tracked one.
 int64_t seen_frames(const dataset::Sample& sample, const PolicyConfig& config);
+// The sample's tracks over its seen_frames, [N*K, seen_frames, 3]: with "hold" the missing
+// frames repeat each track's last tracked one. Points into `storage` or into the sample.
+const float* seen_tracks(const dataset::Sample& sample, const PolicyConfig& config, std::vector<float>& storage);
 
 // `with_actions` copies the targets (training/validation); inference batches leave them empty.
 // `with_track_patches` false leaves the patches out (the caller supplies track_tokens).

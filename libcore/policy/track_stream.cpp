@@ -65,7 +65,7 @@ bool TrackEncoderStream::extends_previous(const float* xyz, int64_t T, int64_t f
   return true;
 }
 
-ag::Tensor TrackEncoderStream::encode(const float* xyz, int64_t T, int64_t frames) {
+ag::Tensor TrackEncoderStream::encode(const float* xyz, int64_t T, int64_t frames, int64_t stable_frames) {
   const int64_t d = dim_, H = heads_, P = patch_, dh = d / H;
   if (!extends_previous(xyz, T, frames)) {
     reset();
@@ -89,8 +89,8 @@ ag::Tensor TrackEncoderStream::encode(const float* xyz, int64_t T, int64_t frame
       for (int64_t c = 0; c < d; ++c) a[c] = a[c] * keep + w * x[c];
     }
   };
-  // Commit the newly completed patches.
-  const int64_t complete = frames / P;
+  // Commit the newly completed patches of final frames.
+  const int64_t complete = (stable_frames < 0 ? frames : std::min(frames, stable_frames)) / P;
   if (complete > committed_) {
     const int64_t count = complete - committed_;
     const ag::Tensor x = embed(xyz, frames, committed_, count);
@@ -100,11 +100,13 @@ ag::Tensor TrackEncoderStream::encode(const float* xyz, int64_t T, int64_t frame
     for (int64_t t = 0; t < T; ++t)
       std::memcpy(last_patch_.data() + t * P * 3, xyz + (t * frames + (committed_ - 1) * P) * 3, P * 3 * sizeof(float));
   }
-  // The partial last patch joins a copy of the state.
+  // The rest (the partial last patch, and patches with frames that are not final) joins a copy
+  // of the state.
   std::vector<double> mx = max_, sm = sum_, ac = acc_;
-  if (frames % P != 0) {
-    const ag::Tensor x = embed(xyz, frames, complete, 1);
-    for (int64_t t = 0; t < T; ++t) add(mx, sm, ac, t, x.data<float>() + t * d);
+  if (const int64_t rest = num_patches(frames, static_cast<int>(P)) - committed_; rest > 0) {
+    const ag::Tensor x = embed(xyz, frames, committed_, rest);
+    for (int64_t t = 0; t < T; ++t)
+      for (int64_t p = 0; p < rest; ++p) add(mx, sm, ac, t, x.data<float>() + (t * rest + p) * d);
   }
   // Pooled embeddings -> value projection per head (as AttentionPool), then the encoder's tail.
   const float* w = encoder_.pool.attn.in_proj_weight.data().data<float>();

@@ -19,8 +19,10 @@ class TrackEncoderStream {
   void reset();
   // displacement [num_tracks, frames, 3] row-major (the encoder's input frames, as in a sample)
   // -> track tokens [num_tracks, dim]. When the history is not an extension of the previous
-  // call's (a new trial, or changed frames), the stream starts over.
-  ag::Tensor encode(const float* displacement, int64_t num_tracks, int64_t frames);
+  // call's (a new trial, or changed frames), the stream starts over. Only frames before
+  // `stable_frames` (default: all) are final: patches reaching past it (track.lag_fill "hold"'s
+  // held frames, which become tracked ones later) are encoded at every call, never committed.
+  ag::Tensor encode(const float* displacement, int64_t num_tracks, int64_t frames, int64_t stable_frames = -1);
   int64_t committed_patches() const { return committed_; }
 
  private:

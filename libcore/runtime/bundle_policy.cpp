@@ -1,6 +1,7 @@
 // Adapting a loaded bundle to the runtime's ChunkPolicy contract.
 #include "libcore/runtime/bundle_policy.hpp"
 
+#include "libcore/policy/batch.hpp"
 #include "libcore/policy/bundle.hpp"
 #include "libcore/policy/track_stream.hpp"
 
@@ -36,10 +37,7 @@ class BundlePolicy : public ChunkPolicy {
     spec_.safety.workspace_min = bundle_.workspace_min.cwiseMax(spec_.safety.workspace_min);
     spec_.safety.workspace_max = bundle_.workspace_max.cwiseMin(spec_.safety.workspace_max);
     // Full-history policies stream their tracks: per-query cost independent of history length.
-    // Not with "hold": its held frames are replaced by tracked ones later, which rewrites
-    // already committed patches (the stream only re-checks its last one).
-    if (const policy::TrackEncoder* encoder = bundle_.model->track_encoder();
-        encoder && c.track.history_window == 0 && c.track.lag_fill == "truncate")
+    if (const policy::TrackEncoder* encoder = bundle_.model->track_encoder(); encoder && c.track.history_window == 0)
       stream_ = std::make_unique<policy::TrackEncoderStream>(*encoder);
   }
 
@@ -52,8 +50,12 @@ class BundlePolicy : public ChunkPolicy {
 
   std::vector<float> predict(const dataset::Sample& input) override {
     policy::Batch batch = policy::collate({input}, bundle_.config, false, stream_ == nullptr);
-    if (stream_)
-      batch.track_tokens = stream_->encode(input.tracks.data(), static_cast<int64_t>(input.num_objects) * input.points_per_object, input.history);
+    if (stream_) {
+      // With "hold" the frames after input.history are held copies, final only once tracked.
+      const float* tracks = policy::seen_tracks(input, bundle_.config, held_);
+      batch.track_tokens = stream_->encode(tracks, static_cast<int64_t>(input.num_objects) * input.points_per_object,
+                                           policy::seen_frames(input, bundle_.config), input.history);
+    }
     // Each query of a trial draws its own (reproducible) diffusion noise.
     const ag::Tensor actions = bundle_.model->predict(batch, seed_ * 1000003ull + calls_++);
     const float* a = actions.data<float>();
@@ -64,6 +66,7 @@ class BundlePolicy : public ChunkPolicy {
   policy::Bundle bundle_;
   PolicySpec spec_;
   std::unique_ptr<policy::TrackEncoderStream> stream_;
+  std::vector<float> held_;  // the held history of the current query ("hold")
   uint64_t seed_ = 0, calls_ = 0;
 };
 

@@ -162,8 +162,9 @@ TEST(BundlePolicy, SpecAndStreamingPredictionsMatchTheBundle) {
   }
 }
 
-// --lag-fill hold: the same weights, the frames not tracked yet held; no streaming, so each
-// prediction is the network's forward pass on the held history.
+// --lag-fill hold: the same weights, the frames not tracked yet held. The streaming encoder
+// commits only tracked frames, so as held frames turn into tracked ones query after query, each
+// prediction stays the network's full forward pass on the held history.
 TEST(BundlePolicy, LagFillOverrideHoldsTheMissingFrames) {
   const fs::path dir = test::tiny_export().bundle;
   EXPECT_EQ(load_bundle_policy(dir)->spec().lag_fill, "truncate");
@@ -174,13 +175,13 @@ TEST(BundlePolicy, LagFillOverrideHoldsTheMissingFrames) {
   const auto ds = dataset::TrackDataset::open(test::tiny_dataset());
   deployed->reset(0);
   bool differs_from_truncated = false;
-  for (int64_t frame = 9; frame < 29; frame += 4) {
+  for (int64_t frame = 9; frame < 29; frame += 3) {
     const dataset::Sample s = ds.sample_at("ep_a", frame, 6);  // 6 frames behind
     ASSERT_EQ(s.drop, 6);
     const std::vector<float> held = deployed->predict(s);
     const std::vector<double> full = b.model->predict(policy::collate({s}, b.config, false), 0).to_vector();
     ASSERT_EQ(held.size(), full.size());
-    for (size_t i = 0; i < full.size(); ++i) ASSERT_NEAR(held[i], full[i], 1e-5) << "frame " << frame;
+    for (size_t i = 0; i < full.size(); ++i) ASSERT_NEAR(held[i], full[i], 1e-4) << "frame " << frame;
     policy::PolicyConfig truncating = b.config;
     truncating.track.lag_fill = "truncate";
     const std::vector<double> truncated = b.model->predict(policy::collate({s}, truncating, false), 0).to_vector();

@@ -55,5 +55,43 @@ TEST(TrackEncoderStream, MatchesTheFullEncoderAsHistoryGrows) {
   EXPECT_EQ(stream.committed_patches(), 1);
 }
 
+TEST(TrackEncoderStream, HeldFramesAreNeverCommitted) {
+  // "hold": at query q the newest `lag` frames repeat the last tracked one; by the next query
+  // they are tracked. The stream commits only tracked frames, so it never starts over, and each
+  // query equals the full encoder on that query's held history.
+  nn::manual_seed(5);
+  TrackEncoderConfig c;
+  c.dim = 32;
+  c.heads = 4;
+  c.ffn = 48;
+  TrackEncoder enc(c);
+  enc.eval();
+  const int64_t tracks = 2, total = 60, lag = 7;
+  std::mt19937 rng(3);
+  std::normal_distribution<float> step(0, 0.05f);
+  std::vector<float> all(static_cast<size_t>(tracks * total * 3));
+  for (int64_t t = 0; t < tracks; ++t)
+    for (int64_t f = 1; f < total; ++f)
+      for (int k = 0; k < 3; ++k) all[(t * total + f) * 3 + k] = all[(t * total + f - 1) * 3 + k] + step(rng);
+  TrackEncoderStream stream(enc);
+  std::vector<float> held;
+  int64_t committed = 0;
+  for (int64_t frames = 10; frames <= total; frames += 5) {
+    const int64_t tracked = frames - lag;
+    held.clear();
+    for (int64_t t = 0; t < tracks; ++t)
+      for (int64_t f = 0; f < frames; ++f) {
+        const int64_t src = (t * total + std::min(f, tracked - 1)) * 3;
+        held.insert(held.end(), all.begin() + src, all.begin() + src + 3);
+      }
+    const auto got = stream.encode(held.data(), tracks, frames, tracked).to_vector();
+    const auto expected = full_tokens(enc, held, tracks, frames, frames, c.patch);
+    for (size_t i = 0; i < got.size(); ++i) ASSERT_NEAR(got[i], expected[i], 2e-4) << "frames " << frames << " element " << i;
+    EXPECT_EQ(stream.committed_patches(), tracked / c.patch) << "only tracked frames are final";
+    EXPECT_GE(stream.committed_patches(), committed) << "the stream never started over";
+    committed = stream.committed_patches();
+  }
+}
+
 }  // namespace
 }  // namespace histpol::policy
