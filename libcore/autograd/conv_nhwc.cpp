@@ -296,7 +296,7 @@ void conv2d_nhwc_forward(const ConvShape& s, const float* x, const float* w, con
   const int64_t blocks = (M + kRows - 1) / kRows;
   parallel_for(blocks, 1, [&](int64_t b0, int64_t b1) {
     thread_local std::vector<float> block_buf;
-    float* out = grow(block_buf, kRows * O);
+    float* out = y_layout == Layout::kNhwc ? nullptr : grow(block_buf, kRows * O);
     for (int64_t blk = b0; blk < b1; ++blk) {
       const int64_t m0 = blk * kRows, rows = std::min(kRows, M - m0);
       float* dst = y_layout == Layout::kNhwc ? y + m0 * O : out;
@@ -358,8 +358,8 @@ void conv2d_nhwc_backward_input(const ConvShape& s, const float* gy, const float
               continue;
             }
             if (gy_layout == Layout::kNhwc) {  // masked rows into L1 first, then transposed
-              thread_local std::vector<float> rows_buf;
-              float* tmp = grow(rows_buf, kMR * (kc + 16));
+              thread_local std::vector<float> rows_buf;  // sized once for any k block
+              float* tmp = grow(rows_buf, kMR * (kSgemmKBlock + 16));
               const int64_t words = relu_mask_words(O);
               for (int64_t i = 0; i < mr; ++i) {
                 const int64_t m = n * P + r0 + first + ir + i;
@@ -416,8 +416,10 @@ void conv2d_nhwc_backward_weight(const ConvShape& s, const float* gy, const floa
   // O channels are masked, summed into the block's bias partial and spread over the MR-row
   // panels, in one pass.
   auto pack_g_fused = [&](int64_t q, int64_t kc, float* dst) {
+    // Sized for up to 512 channels at once: a helper thread that first meets a wider layer
+    // late must not allocate in the steady state.
     thread_local std::vector<float> buf;
-    float* row = grow(buf, 2 * (O + 16));
+    float* row = grow(buf, 2 * (std::max<int64_t>(O, 512) + 16));
     float* acc = row + O + 16;
     std::fill_n(acc, O, 0.f);
     for (int64_t p = 0; p < kc; ++p) {

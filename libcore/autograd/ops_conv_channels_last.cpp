@@ -32,8 +32,12 @@ Var swap_inner(const Var& x, int64_t A, int64_t B, const Shape& out_shape) {
 void permute_weight(const float* src, float* dst, int64_t O, int64_t C, int64_t KK, bool inverse,
                     bool accumulate) {
   parallel_for(O, std::max<int64_t>(1, 16384 / (C * KK)), [&](int64_t lo, int64_t hi) {
+    // At least 8192 floats (a 512 x 4 x 4 or 256 x 5 x 5 layer) on first use, so a helper
+    // thread that first meets the widest layer late does not allocate in the steady state.
     thread_local std::vector<float> tmp_buf;
-    if (static_cast<int64_t>(tmp_buf.size()) < C * KK) tmp_buf.resize(static_cast<size_t>(C * KK));
+    if (static_cast<int64_t>(tmp_buf.size()) < C * KK) {
+      tmp_buf.resize(static_cast<size_t>(std::max<int64_t>(C * KK, 8192)));
+    }
     for (int64_t o = lo; o < hi; ++o) {
       const float* s = src + o * C * KK;
       float* d = dst + o * C * KK;
