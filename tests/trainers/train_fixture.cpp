@@ -1,12 +1,12 @@
 // The tiny dataset behind the trainer tests.
 #include "tests/trainers/train_fixture.hpp"
 
-#include "formats/ingest/ingest.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/perception/track_stage.hpp"
 #include "libcore/policy/bundle.hpp"
 #include "trainers/src/train.hpp"
 #include "tests/formats/ingest/rise_fixture.hpp"
+#include "tests/support/tracked_store.hpp"
 
 namespace histpol::test {
 namespace fs = std::filesystem;
@@ -18,17 +18,10 @@ const fs::path& tiny_dataset() {
     fx.frames = 30;
     fx.write_calibration(root / "src");
     for (const char* name : {"ep_a", "ep_b", "ep_c"}) fx.write_episode(root / "src", name, fx.timestamp(6));
-    ingest::IngestOptions io;
-    io.source = root / "src";
-    io.out = root / "store";
-    io.progress = false;
-    ingest::run_ingest(io);
     perception::TrackStageOptions to;
-    to.store = root / "store";
     to.tracker.kind = perception::TrackerKind::kEndEffector;
     to.variant = "ee";
-    to.progress = false;
-    perception::run_track_stage(to);
+    ingest_and_track(root / "src", root / "store", to);
     dataset::DatasetOptions d;
     d.store = root / "store";
     d.out = root / "ds";

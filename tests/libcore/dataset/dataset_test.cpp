@@ -13,6 +13,7 @@
 #include "libcore/perception/track_stage.hpp"
 #include "tests/formats/ingest/rise_fixture.hpp"
 #include "tests/support/scratch.hpp"
+#include "tests/support/tracked_store.hpp"
 
 using namespace histpol;
 using namespace histpol::dataset;
@@ -49,17 +50,10 @@ const Built& built() {
     out.fx.write_calibration(out.dir / "src");
     out.fx.write_episode(out.dir / "src", "ep_a", out.fx.timestamp(6));
     out.fx.write_episode(out.dir / "src", "ep_b", out.fx.timestamp(6));
-    ingest::IngestOptions io;
-    io.source = out.dir / "src";
-    io.out = out.dir / "store";
-    io.progress = false;
-    ingest::run_ingest(io);
     perception::TrackStageOptions to;
-    to.store = out.dir / "store";
     to.tracker.kind = perception::TrackerKind::kEndEffector;
     to.variant = "ee";
-    to.progress = false;
-    perception::run_track_stage(to);
+    test::ingest_and_track(out.dir / "src", out.dir / "store", to);
     build_dataset(fixture_dataset_options(out.dir, "ds"));
     return out;
   }();

@@ -20,21 +20,32 @@ std::vector<double> full_tokens(const TrackEncoder& enc, const std::vector<float
   return enc.forward(ag::Var(patches), ag::Tensor::zeros({tracks, n}, ag::DType::kU8)).data().to_vector();
 }
 
-TEST(TrackEncoderStream, MatchesTheFullEncoderAsHistoryGrows) {
-  nn::manual_seed(4);
+TrackEncoderConfig small_config() {
   TrackEncoderConfig c;
   c.dim = 32;
   c.heads = 4;
   c.ffn = 48;
-  TrackEncoder enc(c);
-  enc.eval();
-  const int64_t tracks = 3, total = 75;
-  std::mt19937 rng(9);
+  return c;
+}
+
+// `tracks` random walks of `total` frames, [tracks, total, 3].
+std::vector<float> random_walks(int64_t tracks, int64_t total, unsigned seed) {
+  std::mt19937 rng(seed);
   std::normal_distribution<float> step(0, 0.05f);
   std::vector<float> all(static_cast<size_t>(tracks * total * 3));
   for (int64_t t = 0; t < tracks; ++t)
     for (int64_t f = 1; f < total; ++f)
       for (int k = 0; k < 3; ++k) all[(t * total + f) * 3 + k] = all[(t * total + f - 1) * 3 + k] + step(rng);
+  return all;
+}
+
+TEST(TrackEncoderStream, MatchesTheFullEncoderAsHistoryGrows) {
+  nn::manual_seed(4);
+  const TrackEncoderConfig c = small_config();
+  TrackEncoder enc(c);
+  enc.eval();
+  const int64_t tracks = 3, total = 75;
+  const std::vector<float> all = random_walks(tracks, total, 9);
   TrackEncoderStream stream(enc);
   std::vector<float> prefix;
   for (int64_t frames : {1, 2, 3, 4, 5, 9, 12, 13, 40, 41, 75}) {
@@ -60,19 +71,11 @@ TEST(TrackEncoderStream, HeldFramesAreNeverCommitted) {
   // they are tracked. The stream commits only tracked frames, so it never starts over, and each
   // query equals the full encoder on that query's held history.
   nn::manual_seed(5);
-  TrackEncoderConfig c;
-  c.dim = 32;
-  c.heads = 4;
-  c.ffn = 48;
+  const TrackEncoderConfig c = small_config();
   TrackEncoder enc(c);
   enc.eval();
   const int64_t tracks = 2, total = 60, lag = 7;
-  std::mt19937 rng(3);
-  std::normal_distribution<float> step(0, 0.05f);
-  std::vector<float> all(static_cast<size_t>(tracks * total * 3));
-  for (int64_t t = 0; t < tracks; ++t)
-    for (int64_t f = 1; f < total; ++f)
-      for (int k = 0; k < 3; ++k) all[(t * total + f) * 3 + k] = all[(t * total + f - 1) * 3 + k] + step(rng);
+  const std::vector<float> all = random_walks(tracks, total, 3);
   TrackEncoderStream stream(enc);
   std::vector<float> held;
   int64_t committed = 0;

@@ -9,12 +9,11 @@
 #include <filesystem>
 #include <map>
 
-#include "formats/ingest/ingest.hpp"
-#include "libcore/perception/track_stage.hpp"
 #include "libcore/sim/record.hpp"
 #include "libcore/trackeval/oracle_tracks.hpp"
 #include "libcore/trackeval/track_eval.hpp"
 #include "tests/support/scratch.hpp"
+#include "tests/support/tracked_store.hpp"
 
 namespace histpol::trackeval {
 namespace {
@@ -31,21 +30,14 @@ fs::path make_store(uint64_t seed) {
     r.threads = 1;
     r.out = root / "rec";
     sim::record(r);
-    ingest::IngestOptions io;
-    io.source = root / "rec";
-    io.out = root / "store";
-    io.progress = false;
-    ingest::run_ingest(io);
-    fs::remove_all(root / "rec" / "train");  // the store has the frames; the ground truth stays
     perception::TrackStageOptions to;
-    to.store = io.out;
     to.jobs = 1;
-    to.progress = false;
-    perception::run_track_stage(to);
+    const fs::path store = test::ingest_and_track(root / "rec", root / "store", to);
+    fs::remove_all(root / "rec" / "train");  // the store has the frames; the ground truth stays
     OracleOptions oracle;
-    oracle.store = io.out;
+    oracle.store = store;
     write_oracle_tracks(oracle);
-    return io.out;
+    return store;
 }
 
 const fs::path& guess_hard_store(uint64_t seed) {

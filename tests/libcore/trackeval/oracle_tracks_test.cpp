@@ -5,13 +5,13 @@
 #include <gtest/gtest.h>
 #include <filesystem>
 
-#include "formats/ingest/ingest.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/perception/track_file.hpp"
 #include "libcore/perception/track_stage.hpp"
 #include "libcore/sim/record.hpp"
 #include "libcore/trackeval/track_eval.hpp"
 #include "tests/support/scratch.hpp"
+#include "tests/support/tracked_store.hpp"
 
 namespace histpol::trackeval {
 namespace {
@@ -30,17 +30,9 @@ const fs::path& tracked_store() {
     r.width = 320;
     r.height = 240;
     sim::record(r);
-    ingest::IngestOptions io;
-    io.source = root / "rec";
-    io.out = root / "store";
-    io.progress = false;
-    ingest::run_ingest(io);
     perception::TrackStageOptions to;
-    to.store = io.out;
     to.sampling.points_per_object = 4;
-    to.progress = false;
-    perception::run_track_stage(to);
-    return io.out;
+    return test::ingest_and_track(root / "rec", root / "store", to);
   }();
   return store;
 }
