@@ -82,6 +82,9 @@ struct Sample {
 
 struct AugmentOptions {
   bool random_drop = true;
+  // > 0: every sample, of either split, drops exactly this many newest track frames instead of
+  // a random number (a tracker running this far behind; `histpol evaluate --lag`).
+  int fixed_drop = 0;
   bool se3 = false;                      // rotation about z and xy translation (clouds, tracks, actions)
   double max_yaw_rad = 0.5236;           // 30 degrees
   double max_shift_m = 0.1;
@@ -101,7 +104,8 @@ class TrackDataset {
   int horizon() const { return horizon_; }
   int drop_max() const { return drop_max_; }
   int64_t size(Split split) const;
-  // Training samples draw the drop (and augmentation) from `rng`; validation samples never drop.
+  // Training samples draw the drop (and augmentation) from `rng`; validation samples never drop
+  // (unless augment.fixed_drop says so).
   Sample sample(Split split, int64_t index, std::mt19937_64& rng, const AugmentOptions& augment = {}) const;
   Sample sample_at(const std::string& episode, int64_t frame, int drop) const;
 

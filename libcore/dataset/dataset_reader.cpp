@@ -72,10 +72,10 @@ Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, co
   if (index < 0 || index >= static_cast<int64_t>(list.size()))
     throw Error("sample index out of range", ErrorContext{dir_.string(), index, split == Split::kTrain ? "train" : "val", {}});
   const auto& [e, t] = list[static_cast<size_t>(index)];
-  int drop = 0;
+  int drop = aug.fixed_drop;
   std::optional<Eigen::Matrix4d> T_aug;
   if (split == Split::kTrain) {
-    if (aug.random_drop) drop = std::uniform_int_distribution<int>(0, drop_max_)(rng);
+    if (aug.random_drop && aug.fixed_drop == 0) drop = std::uniform_int_distribution<int>(0, drop_max_)(rng);
     if (aug.se3) {
       std::uniform_real_distribution<double> u(-1, 1);
       const Eigen::Vector3d center = (norm_.trans_min + norm_.trans_max) / 2;

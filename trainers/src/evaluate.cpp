@@ -122,13 +122,12 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   std::map<std::string, bool> seen;
   dataset::AugmentOptions none;
   none.random_drop = false;
+  none.fixed_drop = o.lag;
   std::mt19937_64 unused(0);
   ProgressBar bar("evaluate " + r.policy, count, "samples", o.progress);
   std::vector<dataset::Sample> samples;
   for (int64_t i = 0; i < count; ++i) {
-    dataset::Sample sample = ds.sample(split, count == available ? i : i * available / count, unused, none);
-    if (o.lag > 0) sample = ds.sample_at(sample.episode, sample.frame, o.lag);
-    samples.push_back(std::move(sample));
+    samples.push_back(ds.sample(split, count == available ? i : i * available / count, unused, none));
     if (static_cast<int>(samples.size()) < o.batch_size && i + 1 < count) continue;
     policy::Batch batch = policy::collate(samples, bundle.config, true);
     const ag::Tensor pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));
