@@ -1,22 +1,26 @@
 #!/usr/bin/env bash
 # README command 1: installs, builds and runs the main job end to end on the embedded default,
-# the built-in simulator, on one memory task (guess_easy: a simulated human hides a toy in one of
-# two identical boxes before the robot starts; only the pre-loaded history tells which):
+# the built-in simulator, on one memory task (add_salt: pour salt exactly once; the scene after
+# the pour looks like the scene before it, so only the history tells whether to start or stop):
 # record expert demonstrations -> ingest -> validate -> inspect -> track objects in 3D -> score
-# the tracks against ground truth -> build the track dataset -> train HistACT and ACT -> export
-# both -> deploy both closed-loop on unseen seeds -> print the comparison table (paper Table I
-# layout). Plus ingest of the committed real-format RISE sample.
-# Env: HISTPOL_OUT (out/main-job), HISTPOL_TASK (guess_easy), HISTPOL_DEMOS (20),
-#      HISTPOL_STEPS (600), HISTPOL_TRIALS (10).
+# the tracks against ground truth -> build the track dataset -> train HistACT and ACT (at once,
+# one core each) -> export both -> deploy both closed-loop on unseen seeds with asynchronous
+# tracking -> print the comparison table (paper Table I layout). Plus ingest of the committed
+# real-format RISE sample.
+# The recipe (docs/results.md, "The main job"): 96x72 images, no random drop, batch 16, lr 5e-4, 4-px image
+# shifts; HistACT is deployed with the "hold" lag fill, which keeps the history's clock while the
+# asynchronous tracker lags (docs/policies.md, "Tracker lag").
+# Env: HISTPOL_OUT (out/main-job), HISTPOL_TASK (add_salt), HISTPOL_DEMOS (50),
+#      HISTPOL_STEPS (8000), HISTPOL_TRIALS (20).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 bash scripts/build.sh
 out=${HISTPOL_OUT:-out/main-job}
-task=${HISTPOL_TASK:-guess_easy}
-demos=${HISTPOL_DEMOS:-20}
-steps=${HISTPOL_STEPS:-600}
-trials=${HISTPOL_TRIALS:-10}
+task=${HISTPOL_TASK:-add_salt}
+demos=${HISTPOL_DEMOS:-50}
+steps=${HISTPOL_STEPS:-8000}
+trials=${HISTPOL_TRIALS:-20}
 rm -rf "$out"
 mkdir -p "$out"
 histpol=build/bin/histpol
@@ -31,18 +35,28 @@ echo "== 3. track the task objects in 3D and score the tracks against ground tru
 "$histpol" track "$out/store" --render
 "$histpol" track-eval "$out/store" --variant 3d
 echo "== 4. build the track dataset (cached observations, track histories, action chunks)"
-"$histpol" dataset "$out/store" --out "$out/dataset" --val-frac 0.1
-echo "== 5. train HistACT (with point-track history) and ACT (without)"
-"$histpol" train "$out/dataset" --policy hist-act --steps "$steps" --out "$out/run_hist_act"
-"$histpol" train "$out/dataset" --policy act --steps "$steps" --out "$out/run_act"
+"$histpol" dataset "$out/store" --out "$out/dataset" --val-frac 0.1 --fit-workspace 0.05 \
+  --image-width 96 --image-height 72
+echo '{"train": {"batch_size": 16, "lr": 5e-4, "image_shift_px": 4, "threads": 1}}' > "$out/train_config.json"
+echo "== 5. train HistACT (with point-track history) and ACT (without), one core each, $steps steps"
+"$histpol" train "$out/dataset" --policy act --no-drop --steps "$steps" --config "$out/train_config.json" \
+  --out "$out/run_act" --quiet > "$out/train_act.log" 2>&1 &
+act_pid=$!
+"$histpol" train "$out/dataset" --policy hist-act --no-drop --steps "$steps" --config "$out/train_config.json" \
+  --out "$out/run_hist_act"
+if ! wait "$act_pid"; then
+  echo "ACT training failed; its log:" >&2
+  cat "$out/train_act.log" >&2
+  exit 1
+fi
 echo "== 6. export both as self-contained bundles"
 "$histpol" export "$out/run_hist_act" --out "$out/bundle_hist_act"
 "$histpol" export "$out/run_act" --out "$out/bundle_act"
 echo "== 7. deploy both closed-loop on $trials unseen layouts (asynchronous tracking)"
 "$histpol" deploy "$out/bundle_act" --robot "sim:$task" --trials "$trials" --tracking async --label ACT \
   --report "$out/report_act.json" --quiet
-"$histpol" deploy "$out/bundle_hist_act" --robot "sim:$task" --trials "$trials" --tracking async --label HistACT \
-  --report "$out/report_hist_act.json" --quiet
+"$histpol" deploy "$out/bundle_hist_act" --robot "sim:$task" --trials "$trials" --tracking async --lag-fill hold \
+  --label HistACT --report "$out/report_hist_act.json" --quiet
 echo "== 8. the committed real-format sample (RISE layout, real Kinect frame, real numpy pickles)"
 "$histpol" ingest sample_data/rise --out "$out/sample_store" --quiet
 "$histpol" validate "$out/sample_store" --quiet
