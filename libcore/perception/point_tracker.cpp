@@ -196,7 +196,8 @@ void OnlineTracker::State::update_3d(ObjectState& o, const std::vector<cv::Point
     std::vector<Eigen::Vector3d> m2, o2;
     correspondences(best, m2, o2);
     T_new = fit_rigid(m2, o2, best, opt.fit).T;
-    fitted = true;
+    // An object inside its container is not seen on the container's own wall (containment.cpp).
+    fitted = !seen_on_container(o, o2);
     if (opt.depth_icp) {
       T_new = align_to_depth(o.surface, T_new, *view, m2, o2, icp_options()).T;
       // The depth vetoes a fit that puts the object where the camera sees through it (points
@@ -430,7 +431,10 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
       for (const Eigen::Vector3d& p : o.surface.points) o.rest_z = std::min(o.rest_z, p.z());
       table_z = std::min(table_z, o.rest_z);
     }
-    for (ObjectState& o : s.objects) o.on_table = o.rest_z < table_z + 0.02;
+    for (ObjectState& o : s.objects) {
+      o.on_table = o.rest_z < table_z + 0.02;
+      o.volume = detail::object_volume(o.surface, f.T_base_cam.topRightCorner<3, 1>());
+    }
     for (size_t a = 0; a < s.objects.size(); ++a)
       for (size_t b = 0; b < s.objects.size(); ++b)
         if (a != b && look_alike(s.objects[a].appearance, s.objects[b].appearance)) s.objects[a].has_twin = true;

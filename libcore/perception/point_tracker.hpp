@@ -60,6 +60,7 @@ struct TrackerOptions {
   double contact_m = 0.03;          // surfaces closer than this touch (samples stop short of mask borders)
   bool depth_search = true;         // a lost object that left its pose is looked for nearby on the depth (lost_objects.cpp)
   double depth_search_m = 0.06;     // ... this far (per axis in the base xy plane)
+  bool containment_volume = true;   // an object is contained only where it lies inside the container's volume (containment.cpp)
   bool color_redetect = true;       // a lost object of distinctive colour is looked for by its colour (color_model.hpp)
   RigidFitOptions fit;
   std::vector<Eigen::Vector3d> ee_points_tcp = {{0, 0, 0}, {0, 0.03, 0}, {0, -0.03, 0}, {0, 0, -0.05}, {0, 0, -0.1}};

@@ -58,6 +58,7 @@ nlohmann::json tracker_config_json(const TrackStageOptions& o) {
       {"contact_motion", t.contact_motion},
       {"contact_m", t.contact_m},
       {"color_redetect", t.color_redetect},
+      {"containment_volume", t.containment_volume},
       {"depth_search", t.depth_search},
       {"depth_search_m", t.depth_search_m},
       {"loss", t.fit.loss == RigidFitOptions::Loss::kHuber ? "huber" : "cauchy"},
@@ -366,6 +367,7 @@ perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
   t.contact_motion = j.value("contact_motion", false);
   t.contact_m = j.value("contact_m", t.contact_m);
   t.color_redetect = j.value("color_redetect", false);
+  t.containment_volume = j.value("containment_volume", false);
   t.depth_search = j.value("depth_search", false);
   t.depth_search_m = j.value("depth_search_m", t.depth_search_m);
   t.fit.loss = j.value("loss", std::string("huber")) == "cauchy" ? perception::RigidFitOptions::Loss::kCauchy

@@ -21,6 +21,20 @@
 
 namespace histpol::perception::detail {
 
+// The space an object occupies, in frame-0 base coordinates, as containment needs it: the extents
+// of its first-frame surface along the camera's horizontal viewing direction (u) and across it
+// (v), and in height (base z). The camera sees only the object's front, so its unseen back is
+// taken to reach as far behind as the object is wide (a box's front wall alone is a few
+// millimetres deep).
+struct ObjectVolume {
+  Eigen::Vector2d u_dir = Eigen::Vector2d::UnitX();  // horizontal, away from the camera
+  double u_min = 0, u_max = 0, v_min = 0, v_max = 0, z_min = 0, z_max = 0;
+};
+ObjectVolume object_volume(const SurfaceModel& surface, const Eigen::Vector3d& camera_base);
+
+// How a container holds an object hidden behind it (containment.cpp).
+enum class Hold { kNone, kBeneath, kInside };
+
 struct ObjectState {
   std::string name;
   std::vector<Eigen::Vector3d> model;  // base-frame positions at frame 0; [0, K) are the queries
@@ -51,8 +65,10 @@ struct ObjectState {
   bool hand_step = false;     // this frame's prediction is the occluder's motion
   bool hand_carried_before = false;  // hand_carried at the start of this frame
   int since_release = 1000;          // frames since the hand let go of it (and it was lost)
+  ObjectVolume volume;               // for containment
   int container = -1;                // the object it is hidden inside (follow_occluding_object)
   int contained_frames = 0;
+  Hold container_hold = Hold::kNone;  // inside the container, or beneath it (a box under its lid)
   Eigen::Matrix4d in_container = Eigen::Matrix4d::Identity();  // its pose in the container's frame
   Eigen::Matrix4d container_anchor = Eigen::Matrix4d::Identity();  // the container's pose when it first covered it
   bool contact_step = false;  // moved with a touching object this frame
@@ -81,6 +97,7 @@ namespace histpol::perception {
 
 struct OnlineTracker::State {
   using ObjectState = detail::ObjectState;
+  using Hold = detail::Hold;
   TrackerOptions opt;
   geometry::PinholeCamera cam;
   double depth_scale;
@@ -151,6 +168,8 @@ struct OnlineTracker::State {
     std::vector<Eigen::Vector3d> X_base;  // a sample of the covering points (base frame)
   };
   Cover cover_of(const ObjectState& o, const TrackerFrame& f);
+  Hold hold_of(const ObjectState& o, const ObjectState& container, const Eigen::Matrix4d& T_container) const;
+  bool seen_on_container(const ObjectState& o, const std::vector<Eigen::Vector3d>& observed) const;
   // Lost inside a container that held still around it for a few frames.
   static bool contained(const ObjectState& o) { return o.lost_frames > 0 && o.container >= 0 && o.contained_frames >= 3; }
   // support_prior.cpp

@@ -2,7 +2,8 @@
 // holds it — exactly so for oracle tracks, and for the 3D tracker on full-size episodes in which
 // the hand hides the toy, drops it into a box, closes it and shuffles the boxes (seeds of the
 // 50-episode measurement in docs/results.md: 9, where the tracker must carry the toy into its box
-// by its colour and keep it there through the shuffle; 3 and 8, which it used to get wrong).
+// by its colour and keep it there through the shuffle; 3 and 8, which it used to get wrong; 5001,
+// the second episode of the 3-seed table, in which a covering lid was taken for a container).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -91,6 +92,18 @@ TEST(Containment, TrackerFollowsACarriedBoxByItsLidInsteadOfSinkingIt) {
   const EvalReport r = evaluate("3d", 8);
   EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
   EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/box_1")).within_2cm, 0.6);
+}
+
+// Seed 5001: during the shuffle the toy's track is taken for seen (on its box's front wall) and
+// drops out of its box; the lost toy then lies on the table behind the other box, whose lid
+// covers it from the camera. Covered is not contained: the toy is neither inside the lid's volume
+// (a lid a centimetre thick, far above it) nor under it, so it must not ride with that lid
+// (it did: the toy ended nearest the wrong box), and a contained toy is not seen on its
+// container's wall.
+TEST(Containment, TrackerDoesNotTakeACoveringLidForTheToysContainer) {
+  const EvalReport r = evaluate("3d", 5001);
+  EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
+  EXPECT_EQ(r.containment.at("guess_hard").toy_at_correct_box_track, 1);
 }
 
 }  // namespace
