@@ -136,8 +136,8 @@ namespace {
 
 // HistDP against DP, as ActPolicy.HistoryDisambiguatesIdenticalObservations. HistDP's
 // conditioning is learned between 1500 and 3000 steps (HistRISE's by 1200), so this takes about
-// two minutes of CPU: run it with --gtest_also_run_disabled_tests.
-TEST(DiffusionPolicy, DISABLED_HistoryDisambiguatesIdenticalObservations) {
+// two minutes of CPU (the suite's longest test).
+TEST(DiffusionPolicy, HistoryDisambiguatesIdenticalObservations) {
   const ChunkScore hist = train_and_score("hist-dp", 3000), markov = train_and_score("dp", 3000);
   EXPECT_EQ(hist.sign_hits, 1.0) << "HistDP samples the chunk its history calls for";
   EXPECT_LT(hist.error, 0.1);
