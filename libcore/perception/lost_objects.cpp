@@ -15,8 +15,21 @@ using detail::ObjectState;
 // boxes and lids) would otherwise re-detect this one on its twin.
 void OnlineTracker::State::redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed) {
   if (o.appearance.descriptors.rows < opt.redetect_min_inliers) return;
-  const auto T = redetector.find(o.appearance, gray, frames, explained_pixels(o, f), *view, seed);
+  const cv::Mat explained = explained_pixels(o, f);
+  const auto T = redetector.find(o.appearance, gray, frames, explained, *view, seed);
   if (!T) return;
+  // Nor is it placed over another tracked object: with a third of its surface on pixels another
+  // one explains, the match is that object, or a twin's keypoints next to it.
+  int in_view = 0, taken = 0;
+  for (const Eigen::Vector3d& m : o.surface.points) {
+    const Eigen::Vector3d Xc = geometry::transform_point(view->T_cam_base, geometry::transform_point(*T, m));
+    if (Xc.z() <= 0) continue;
+    const Eigen::Vector2d uv = cam.project(Xc);
+    if (!cam.in_image(uv)) continue;
+    ++in_view;
+    taken += explained.at<uint8_t>(static_cast<int>(uv.y()), static_cast<int>(uv.x())) != 0;
+  }
+  if (in_view == 0 || 3 * taken > in_view) return;
   // An object with a look-alike is only re-detected near where it was lost: far away the match
   // is as likely its twin (the Guess boxes after a shuffle), and a wrong identity is worse
   // than a lost track.
