@@ -13,7 +13,9 @@
 #        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
 #        (default "act hist_act hist_act_nodrop hist_act_oracle"), LATENCY (extra tracker lag in
-#        frames for the slow-tracker rows of Result 2, default 8)
+#        frames for the slow-tracker rows of Result 2, default 8), IMAGE (cached image size WxH,
+#        default 128x96), BATCH (batch size, default 32). The main job's faster recipe
+#        (docs/results.md, "The main job") is IMAGE=96x72 BATCH=16.
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
 # training wall times to OUT/<task>/train_times.txt.
 set -euo pipefail
@@ -30,6 +32,9 @@ threads=${THREADS:-1}
 parallel=${PARALLEL:-2}
 policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
 latency=${LATENCY:-8}
+image=${IMAGE:-128x96}
+batch=${BATCH:-32}
+image_flags="--image-width ${image%x*} --image-height ${image#*x}"
 fit_m=${FIT-0.05}
 fit=${fit_m:+--fit-workspace $fit_m}
 histpol=build/bin/histpol
@@ -45,20 +50,20 @@ for task in $tasks; do
     "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --out "$d/rec" --quiet
     "$histpol" ingest "$d/rec" --out "$d/store" --quiet
     "$histpol" track "$d/store" --quiet
-    "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 $fit --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 $fit $image_flags --quiet
   fi
   if [ ! -f "$d/ds_oracle/dataset.json" ]; then
     "$histpol" track-eval "$d/store" --write-oracle oracle
-    "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 $fit --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 $fit $image_flags --quiet
   fi
   "$histpol" track-eval "$d/store" --json > "$d/track_eval_3d.json"
   # ACT: no tracks, so no SE(3) augmentation (its image cannot move with the actions). The
   # history-aware policies shift tracks, proprioception and actions together in xy, so they take
   # positions from the object tokens (docs/policies.md, "Augmentation").
-  printf '{"train": {"lr": %s, "image_shift_px": %s}}\n' "$lr" "$shift_px" > "$d/train_config_act.json"
+  printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s}}\n' "$lr" "$shift_px" "$batch" > "$d/train_config_act.json"
   if [ "$se3" != 0 ]; then
-    printf '{"train": {"lr": %s, "image_shift_px": %s, "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0}}\n' \
-      "$lr" "$shift_px" "$se3" > "$d/train_config.json"
+    printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s, "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0}}\n' \
+      "$lr" "$shift_px" "$batch" "$se3" > "$d/train_config.json"
   else
     cp "$d/train_config_act.json" "$d/train_config.json"
   fi
