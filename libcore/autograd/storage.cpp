@@ -1,7 +1,12 @@
-// A caching pool keyed by exact block size. Shapes in a training loop repeat exactly, so exact
-// keys give a perfect hit rate without the fragmentation bookkeeping of a general allocator.
+// A caching pool keyed by block size. Shapes in a training loop mostly repeat exactly, but not
+// always: a batch of point clouds or of track histories has a different size every step. So
+// blocks above 64 KiB are rounded up to size classes (2^k x 1, 1.25, 1.5 or 1.75: at most 25 %
+// slack) and a varying size still finds a block, and the cache is capped (kMaxCachedBytes): a
+// freed block that would push it over the cap goes back to the system. Without both, every new
+// size parked one more block, and a cloud training grew by ~100 MB per step.
 #include "libcore/autograd/storage.hpp"
 
+#include <algorithm>
 #include <cstdlib>
 #include <map>
 #include <mutex>
@@ -12,6 +17,8 @@ namespace histpol::ag {
 namespace {
 
 constexpr size_t kAlignment = 64;
+constexpr size_t kSizeClassFrom = size_t{64} << 10;
+constexpr int64_t kMaxCachedBytes = int64_t{4} << 30;
 
 struct Pool {
   std::mutex mutex;
@@ -25,12 +32,20 @@ Pool& pool() {
   return *p;
 }
 
-size_t round_up(size_t bytes) { return (bytes + kAlignment - 1) / kAlignment * kAlignment; }
+// The block that serves a request of `bytes`: 64-byte granularity, then size classes.
+size_t block_size(size_t bytes) {
+  const size_t aligned = (std::max<size_t>(bytes, 1) + kAlignment - 1) / kAlignment * kAlignment;
+  if (aligned <= kSizeClassFrom) return aligned;
+  size_t power = kSizeClassFrom;
+  while (power * 2 <= aligned) power *= 2;
+  const size_t quarter = power / 4;
+  return (aligned + quarter - 1) / quarter * quarter;  // power x {1, 1.25, 1.5, 1.75, 2}
+}
 
 }  // namespace
 
 Storage::Storage(size_t bytes) : bytes_(bytes) {
-  const size_t block = round_up(bytes == 0 ? 1 : bytes);
+  const size_t block = block_size(bytes);
   Pool& p = pool();
   {
     std::lock_guard<std::mutex> lock(p.mutex);
@@ -49,9 +64,14 @@ Storage::Storage(size_t bytes) : bytes_(bytes) {
 }
 
 Storage::~Storage() {
-  const size_t block = round_up(bytes_ == 0 ? 1 : bytes_);
+  const size_t block = block_size(bytes_);
   Pool& p = pool();
   std::lock_guard<std::mutex> lock(p.mutex);
+  if (p.stats.cached_bytes + static_cast<int64_t>(block) > kMaxCachedBytes) {
+    std::free(data_);
+    p.stats.released_blocks++;
+    return;
+  }
   p.free_blocks[block].push_back(data_);
   p.stats.cached_bytes += static_cast<int64_t>(block);
 }

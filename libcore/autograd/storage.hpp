@@ -1,5 +1,6 @@
 // Reference-counted tensor memory drawn from a size-keyed caching pool, so that a training step
-// whose shapes repeat allocates nothing from the system after its first iteration.
+// whose shapes repeat allocates nothing from the system after its first iteration, and one whose
+// shapes vary (clouds, histories) reuses blocks of its size class within a bounded cache.
 #pragma once
 
 #include <cstddef>
@@ -29,6 +30,7 @@ struct PoolStats {
   int64_t system_allocations = 0;  // blocks obtained from the system allocator (cache misses)
   int64_t pool_hits = 0;           // blocks served from the cache
   int64_t cached_bytes = 0;        // bytes parked in the cache right now
+  int64_t released_blocks = 0;     // freed blocks returned to the system (the cache was full)
 };
 
 PoolStats pool_stats();

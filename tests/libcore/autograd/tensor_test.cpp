@@ -1,4 +1,7 @@
 // Tensor storage, views and the caching pool.
+#include <memory>
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include "libcore/autograd/tensor.hpp"
@@ -43,6 +46,34 @@ TEST(StoragePool, RepeatedShapesAreServedFromTheCache) {
   const PoolStats after = pool_stats();
   EXPECT_EQ(after.system_allocations, before.system_allocations);
   EXPECT_EQ(after.pool_hits - before.pool_hits, 10);
+}
+
+// A batch of clouds has a new size every step; a size within the same class must reuse the block
+// (before, each new size parked one more block and a cloud training grew without bound).
+TEST(StoragePool, NearbySizesShareABlockOfTheirSizeClass) {
+  release_cached_memory();
+  { Storage first(100'000); }
+  const PoolStats before = pool_stats();
+  for (size_t bytes : {100'500u, 104'000u, 110'000u, 114'688u}) Storage s(bytes);
+  const PoolStats after = pool_stats();
+  EXPECT_EQ(after.system_allocations, before.system_allocations);
+  EXPECT_EQ(after.pool_hits - before.pool_hits, 4);
+  { Storage larger(114'689); }  // the next class up
+  EXPECT_EQ(pool_stats().system_allocations, before.system_allocations + 1);
+}
+
+TEST(StoragePool, TheCacheIsCappedAndReturnsTheExcessToTheSystem) {
+  release_cached_memory();
+  const PoolStats before = pool_stats();
+  {
+    // Never touched, so this costs address space only.
+    std::vector<std::unique_ptr<Storage>> blocks;
+    for (int i = 0; i < 6; ++i) blocks.push_back(std::make_unique<Storage>(size_t{1} << 30));
+  }
+  const PoolStats after = pool_stats();
+  EXPECT_LE(after.cached_bytes, int64_t{4} << 30);
+  EXPECT_GE(after.released_blocks - before.released_blocks, 2);
+  release_cached_memory();
 }
 
 }  // namespace
