@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The policy experiment of docs/results.md (issue 6): per task, 50 expert demonstrations ->
 # ingest -> 3D tracks (+ oracle tracks of the same query points) -> datasets -> train HistACT,
-# ACT, HistACT without random drop and HistACT on oracle tracks -> export -> 20 closed-loop trials
-# each on seeds disjoint from the training seeds.
+# ACT, HistACT without random drop and HistACT on oracle tracks (and, on request, HistDP / DP on
+# images and HistRISE / RISE on point clouds) -> export -> 20 closed-loop trials each on seeds
+# disjoint from the training seeds.
 #   Result 1: HistACT vs ACT (synchronous tracking): decision accuracy with and without history;
 #             HistACT on oracle tracks bounds what a perfect tracker would give.
 #   Result 2: asynchronous tracking with and without random-drop augmentation (paper Table III),
@@ -12,7 +13,9 @@
 #        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
 #        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
-#        (default "act hist_act hist_act_nodrop hist_act_oracle"), LATENCY (extra tracker lag in
+#        (default "act hist_act hist_act_nodrop hist_act_oracle"; also "dp hist_dp rise hist_rise
+#        hist_rise_nodrop", the diffusion policies, trained without random drop except
+#        hist_rise), CLOUD_VOXEL (the cloud dataset's voxel in m, default 0.01), LATENCY (extra tracker lag in
 #        frames for the slow-tracker rows of Result 2, default 8), IMAGE (cached image size WxH,
 #        default 128x96), BATCH (batch size, default 32). The main job's faster recipe
 #        (docs/results.md, "The main job") is IMAGE=96x72 BATCH=16.
@@ -37,6 +40,7 @@ batch=${BATCH:-32}
 image_flags="--image-width ${image%x*} --image-height ${image#*x}"
 fit_m=${FIT-0.05}
 fit=${fit_m:+--fit-workspace $fit_m}
+cloud_voxel=${CLOUD_VOXEL:-0.01}
 histpol=build/bin/histpol
 [ -x "$histpol" ] || bash scripts/build.sh
 mkdir -p "$out"
@@ -56,6 +60,10 @@ for task in $tasks; do
     "$histpol" track-eval "$d/store" --write-oracle oracle
     "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 $fit $image_flags --quiet
   fi
+  # Clouds are cropped to the fixed workspace box, so the cloud dataset has no --fit-workspace.
+  if [[ " $policies " == *rise* ]] && [ ! -f "$d/ds_cloud/dataset.json" ]; then
+    "$histpol" dataset "$d/store" --out "$d/ds_cloud" --obs cloud --voxel-m "$cloud_voxel" --val-frac 0.1 --quiet
+  fi
   "$histpol" track-eval "$d/store" --json > "$d/track_eval_3d.json"
   # ACT: no tracks, so no SE(3) augmentation (its image cannot move with the actions). The
   # history-aware policies shift tracks, proprioception and actions together in xy, so they take
@@ -67,6 +75,7 @@ for task in $tasks; do
   else
     cp "$d/train_config_act.json" "$d/train_config.json"
   fi
+  printf '{"train": {"lr": %s, "batch_size": %s}}\n' "$lr" "$batch" > "$d/train_config_cloud.json"
   train() {  # name, dataset, config, extra flags...
     local name=$1 ds=$2 config=$3; shift 3
     if [ ! -f "$d/bundle_$name/bundle.json" ]; then
@@ -83,6 +92,11 @@ for task in $tasks; do
       hist_act) train hist_act ds train_config.json --policy hist-act & ;;
       hist_act_nodrop) train hist_act_nodrop ds train_config.json --policy hist-act --no-drop & ;;
       hist_act_oracle) train hist_act_oracle ds_oracle train_config.json --policy hist-act & ;;
+      dp) train dp ds train_config_act.json --policy dp & ;;
+      hist_dp) train hist_dp ds train_config.json --policy hist-dp --no-drop & ;;
+      rise) train rise ds_cloud train_config_cloud.json --policy rise & ;;
+      hist_rise) train hist_rise ds_cloud train_config_cloud.json --policy hist-rise & ;;
+      hist_rise_nodrop) train hist_rise_nodrop ds_cloud train_config_cloud.json --policy hist-rise --no-drop & ;;
       *) echo "unknown policy $name" >&2; exit 2 ;;
     esac
     running=$((running + 1))
@@ -93,6 +107,7 @@ for task in $tasks; do
   # Open-loop errors on the held-out episodes (mm / deg), next to the closed-loop trials.
   for name in $policies; do
     ds=ds; [ "$name" = hist_act_oracle ] && ds=ds_oracle
+    [[ "$name" == *rise* ]] && ds=ds_cloud
     [ -f "$d/bundle_$name/bundle.json" ] && "$histpol" evaluate "$d/bundle_$name" --dataset "$d/$ds" --quiet --json \
       > "$d/reports/evaluate_$name.json"
   done
@@ -113,15 +128,27 @@ for task in $tasks; do
   deploy hist_act_nodrop async "HistACT-no-drop-async+$latency" --track-latency "$latency" --lag-fill truncate
   deploy hist_act async "HistACT-drop-async+$latency" --track-latency "$latency" --lag-fill truncate
   deploy hist_act_nodrop async "HistACT-no-drop-hold-async+$latency" --track-latency "$latency" --lag-fill hold
-  reports() { for r in "$@"; do [ -f "$d/reports/$r.json" ] && echo "$d/reports/$r.json"; done; }
+  deploy dp sync DP
+  deploy hist_dp sync HistDP
+  deploy rise sync RISE
+  deploy hist_rise_nodrop sync "HistRISE-no-drop-sync"
+  deploy hist_rise sync "HistRISE-drop-sync"
+  deploy hist_rise_nodrop async "HistRISE-no-drop-async+$latency" --track-latency "$latency" --lag-fill truncate
+  deploy hist_rise async "HistRISE-drop-async+$latency" --track-latency "$latency" --lag-fill truncate
+  reports() { for r in "$@"; do [ -f "$d/reports/$r.json" ] && echo "$d/reports/$r.json"; done; return 0; }
+  table() {  # title, report labels... (skipped when none of them ran)
+    local title=$1 found; shift
+    found=$(reports "$@")
+    # shellcheck disable=SC2086
+    if [ -n "$found" ]; then echo "### $task: $title"; "$histpol" deploy --compare $found; fi
+  }
   {
-    echo "### $task: Result 1 (synchronous tracking)"
-    "$histpol" deploy --compare $(reports ACT HistACT HistACT-oracle)
-    if [ -f "$d/reports/HistACT-no-drop-sync.json" ]; then
-      echo "### $task: Result 2 (tracking lag and random drop)"
-      "$histpol" deploy --compare $(reports HistACT-no-drop-sync HistACT-no-drop-async HistACT-drop-async \
-        "HistACT-no-drop-async+$latency" "HistACT-drop-async+$latency" "HistACT-no-drop-hold-async+$latency")
-    fi
+    table "Result 1 (synchronous tracking)" ACT HistACT HistACT-oracle
+    table "Result 2 (tracking lag and random drop)" HistACT-no-drop-sync HistACT-no-drop-async HistACT-drop-async \
+      "HistACT-no-drop-async+$latency" "HistACT-drop-async+$latency" "HistACT-no-drop-hold-async+$latency"
+    table "Result 1, image diffusion policies" DP HistDP
+    table "Results 1 and 2, point-cloud policies" RISE HistRISE-no-drop-sync HistRISE-drop-sync \
+      "HistRISE-no-drop-async+$latency" "HistRISE-drop-async+$latency"
     cat "$d/train_times.txt"
   } | tee -a "$out/tables.txt"
 done
