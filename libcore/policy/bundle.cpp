@@ -199,4 +199,10 @@ Bundle load_bundle(const fs::path& dir) {
   return b;
 }
 
+void override_lag_fill(Bundle& bundle, const std::string& lag_fill, const std::string& where) {
+  if (lag_fill.empty()) return;
+  bundle.config.track.lag_fill = lag_fill;
+  bundle.config.validate(where);
+}
+
 }  // namespace histpol::policy

@@ -70,5 +70,9 @@ struct ExportSummary {
 
 ExportSummary export_bundle(const ExportOptions& options);
 Bundle load_bundle(const std::filesystem::path& dir);
+// Replays a bundle with the other track.lag_fill ("truncate" | "hold"; empty: keep the bundle's).
+// The weights do not depend on it (docs/policies.md), so deploy and evaluate may override it;
+// an unknown value is an error naming `where` (the flag).
+void override_lag_fill(Bundle& bundle, const std::string& lag_fill, const std::string& where);
 
 }  // namespace histpol::policy

@@ -74,10 +74,7 @@ class BundlePolicy : public ChunkPolicy {
 
 std::unique_ptr<ChunkPolicy> load_bundle_policy(const std::filesystem::path& dir, const std::string& lag_fill) {
   policy::Bundle bundle = policy::load_bundle(dir);
-  if (!lag_fill.empty()) {
-    bundle.config.track.lag_fill = lag_fill;
-    bundle.config.validate(dir.string());
-  }
+  policy::override_lag_fill(bundle, lag_fill, "--lag-fill");
   return std::make_unique<BundlePolicy>(std::move(bundle));
 }
 

@@ -90,10 +90,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   if (o.split != "val" && o.split != "train")
     throw Error("unknown split '" + o.split + "'", ErrorContext{{}, {}, "--split", "use val or train"});
   policy::Bundle bundle = policy::load_bundle(o.bundle);
-  if (!o.lag_fill.empty()) {
-    bundle.config.track.lag_fill = o.lag_fill;
-    bundle.config.validate("--lag-fill");
-  }
+  policy::override_lag_fill(bundle, o.lag_fill, "--lag-fill");
   const dataset::TrackDataset ds = dataset::TrackDataset::open(o.dataset);
   check_compatible(bundle, ds, o);
   const dataset::Split split = o.split == "val" ? dataset::Split::kVal : dataset::Split::kTrain;
