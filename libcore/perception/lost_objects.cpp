@@ -169,6 +169,11 @@ bool OnlineTracker::State::search_by_depth(ObjectState& o, const TrackerFrame& f
   if (best_score < own + margin || d.support < std::max(opt.depth_min_support, static_cast<int>(opt.depth_min_fraction * d.in_view)) ||
       4 * d.through > d.support)
     return false;
+  // An object of distinctive colour must not trade its colour for depth: the depth alone finds a
+  // toy-sized surface wherever something stands (a box's wall, the hand), so the new pose must
+  // show at least as many depth-confirmed points of its colour as the current one (a lost
+  // object's current pose may show none, and then any pose the depth supports may be taken).
+  if (opt.color_redetect && o.color.distinctive() && color_support(o, best, f).second < color_support(o, o.T, f).second) return false;
   place(o, best, Eigen::Matrix4d::Identity(), f);
   return true;
 }

@@ -235,6 +235,16 @@ void OnlineTracker::State::update_3d(ObjectState& o, const std::vector<cv::Point
       if (supported >= opt.depth_min_support && 10 * colored < 3 * supported) fitted = false;
     }
   }
+  if (fitted && o.hand_step && !moving && opt.carry_over_still_fit && opt.depth_icp) {
+    // The hand carries the object, yet Lucas-Kanade holds it still: as a lid is lifted off its
+    // box, points that moved less than the inlier distance, and points looked up on what it
+    // stood on, agree with its old pose. The depth decides: the hand's step, refined by ICP,
+    // replaces the still fit when it explains the depth clearly better. (Not for the gripper,
+    // whose fingers agree with a carried pose of the shovel it scoops with.)
+    const Eigen::Matrix4d T_carry = align_to_depth(o.surface, T_pred, *view, {}, {}, icp_options()).T;
+    const int margin = std::max<int>(3, static_cast<int>(o.surface.points.size()) / 10);
+    if (depth_support(o, T_carry) > depth_support(o, T_new) + margin) fitted = false;
+  }
   bool carried = false;
   if (!fitted && ((o.attached && tcp_moved) || o.hand_step)) {
     // Hidden in the gripper or the hand: it moves with it; seen when the depth agrees.
@@ -372,6 +382,7 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
   s.objects.clear();
   s.frames = 1;
   s.color_grid_frame = -1;
+  s.since_tcp_moved = 1000;
   if (f.color_bgr.cols != s.cam.width || f.color_bgr.rows != s.cam.height)
     throw Error("frame size differs from the camera's", ErrorContext{"", 0, "color", {}});
   if (s.opt.kind == TrackerKind::kEndEffector) {
@@ -474,6 +485,7 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
                 (s.tcp_motion.topRightCorner<3, 1>().norm() > 0.002 ||
                  Eigen::AngleAxisd(Eigen::Matrix3d(s.tcp_motion.topLeftCorner<3, 3>())).angle() > 0.02);
   s.prev_tcp_valid = tcp_valid;
+  s.since_tcp_moved = s.tcp_moved ? 0 : std::min(s.since_tcp_moved + 1, 1000);
   const std::vector<std::optional<Eigen::Vector3d>> hand = s.occluder_motions(cur);
   for (size_t k = 0; k < s.objects.size(); ++k) {
     ObjectState& o = s.objects[k];

@@ -53,9 +53,11 @@ struct TrackerOptions {
   int depth_min_support = 10;       // a depth-only fit needs this many agreeing surface points ...
   double depth_min_fraction = 0.25; // ... and this share of its front-facing surface in view (occluders included)
   bool occluder_hypothesis = true;  // predict an object the hand covers and carries with the hand's motion
+  bool carry_over_still_fit = true; // the hand's ICP-refined step beats a still fit that the depth explains worse
   bool support_prior = true;        // objects that started on the table rest on it unless carried (base -z is down)
   double max_fall_m = 0.2;          // ... when floating at most this far above their resting height
-  double gripper_reach_m = 0.15;    // ... and farther than this from the TCP (it may hold them)
+  double gripper_reach_m = 0.15;    // ... and farther than this from the TCP (it may hold them) ...
+  int gripper_active_frames = 10;   // ... if the TCP moved in the last this many frames (a parked robot holds nothing)
   bool contact_motion = true;       // an object may move with a touching object that moved (box and lid)
   double contact_m = 0.03;          // surfaces closer than this touch (samples stop short of mask borders)
   bool depth_search = true;         // a lost object that left its pose is looked for nearby on the depth (lost_objects.cpp)

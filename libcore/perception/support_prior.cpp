@@ -29,8 +29,11 @@ void OnlineTracker::State::settle(ObjectState& o) {
   // pose shows (the hand, not the gripper, had it).
   const bool released = o.hand_carried_before && !o.hand_carried && o.lost_frames > 0;
   if (released) o.since_release = 0;
-  // Within the gripper's reach the object may be held before its motion shows it.
-  if (!released && prev_tcp_valid && (geometry::transform_point(o.T, o.surface.centroid) - prev_tcp.topRightCorner<3, 1>()).norm() < opt.gripper_reach_m)
+  // Within the reach of a gripper that is acting (it moved in the last second) the object may be
+  // held before its motion shows it. A parked robot holds nothing: a box the hand sets down
+  // beside it would otherwise keep the height it was carried at.
+  if (!released && prev_tcp_valid && since_tcp_moved <= opt.gripper_active_frames &&
+      (geometry::transform_point(o.T, o.surface.centroid) - prev_tcp.topRightCorner<3, 1>()).norm() < opt.gripper_reach_m)
     return;
   double z_min = 1e9;
   for (const Eigen::Vector3d& m : o.surface.points) z_min = std::min(z_min, geometry::transform_point(o.T, m).z());

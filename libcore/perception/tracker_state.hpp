@@ -108,6 +108,7 @@ struct OnlineTracker::State {
   bool prev_tcp_valid = false;
   Eigen::Matrix4d tcp_motion = Eigen::Matrix4d::Identity();  // this frame's end-effector motion
   bool tcp_moved = false;
+  int since_tcp_moved = 1000;  // frames since the end effector last moved
 
   const DepthView* view = nullptr;  // the current frame's depth, during update()
 

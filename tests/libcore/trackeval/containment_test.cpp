@@ -1,9 +1,10 @@
-// Containment on guess_hard: the toy's track, at the robot's start, ends nearest the box that
+// Containment and tracking on guess_hard: the toy's track, at the robot's start, ends nearest the box that
 // holds it — exactly so for oracle tracks, and for the 3D tracker on full-size episodes in which
 // the hand hides the toy, drops it into a box, closes it and shuffles the boxes (seeds of the
 // 50-episode measurement in docs/results.md: 9, where the tracker must carry the toy into its box
 // by its colour and keep it there through the shuffle; 3 and 8, which it used to get wrong; 5001,
-// the second episode of the 3-seed table, in which a covering lid was taken for a container).
+// the second episode of the 3-seed table, in which a covering lid was taken for a container);
+// and objects the hand moves (seeds 11, 48, 47: a lifted lid, a box set down, the lost toy).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -78,11 +79,14 @@ TEST(Containment, TrackerCarriesTheToyIntoItsBoxAndThroughTheShuffle) {
 
 // Seed 3: the closed box's lid covers the toy inside as much as the box does, and the box's track
 // jitters by millimetres while it stands; the toy must still be found contained in the box and
-// stay with it when the hand then carries the box off.
+// stay with it when the hand then carries the box off. (Once the robot opens the box, the toy's
+// track is 1.7 cm off, 26 of its 42 depth-confirmed points showing its colour; before the depth
+// search's colour rule it was moved to the box's inner wall, 0 of 70 points of its colour, which
+// happened to lie within 2 cm: 98.5 % then, 77 % now.)
 TEST(Containment, TrackerKeepsTheToyInItsBoxWhenTheLidAlsoCoversIt) {
   const EvalReport r = evaluate("3d", 3);
   EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
-  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/toy")).within_2cm, 0.9);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/toy")).within_2cm, 0.75);
 }
 
 // Seed 8: the hand carries the toy's box to the spare place and the box's track is lost there; it
@@ -104,6 +108,33 @@ TEST(Containment, TrackerDoesNotTakeACoveringLidForTheToysContainer) {
   const EvalReport r = evaluate("3d", 5001);
   EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
   EXPECT_EQ(r.containment.at("guess_hard").toy_at_correct_box_track, 1);
+}
+
+// The hand lifts lid_0 off its box (seed 11). Lucas-Kanade holds it still: its points move less
+// than the inlier distance at first, and points looked up where it was lie on the box's rim, so
+// the still fit wins on points although the depth sees through it. The hand's step, refined by
+// ICP, explains the depth clearly better and must win (without it: lid_0 14 % within 2 cm).
+TEST(TrackerGuessHard, FollowsALidTheHandLiftsOffItsBox) {
+  const EvalReport r = evaluate("3d", 11);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/lid_0")).within_2cm, 0.8);
+}
+
+// The hand sets box_1 down after the shuffle (seed 48) 14 cm from the parked robot's TCP. Its
+// track keeps the height it was carried at (vertical stripes, a plane to the depth), and the
+// support prior must lower it: a robot that has not moved for a second holds nothing (without
+// that rule: box_1 75 % within 2 cm).
+TEST(TrackerGuessHard, SettlesABoxSetDownBesideTheParkedRobot) {
+  const EvalReport r = evaluate("3d", 48);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/box_1")).within_2cm, 0.85);
+}
+
+// Seed 47: the depth search for the toy found toy-sized surfaces that were not its colour (a
+// box's wall) and placed it there; it may not place it where fewer of its depth-confirmed points
+// show its colour than where it is (without that rule: toy 63 % within 2 cm).
+TEST(TrackerGuessHard, DepthSearchPlacesTheToyOnlyWhereItsColourIs) {
+  const EvalReport r = evaluate("3d", 47);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/toy")).within_2cm, 0.9);
+  EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
 }
 
 }  // namespace
