@@ -52,9 +52,11 @@ nlohmann::json tracker_config_json(const TrackStageOptions& o) {
       {"departure_m", t.departure_m},
       {"twin_redetect_radius_m", t.twin_redetect_radius_m},
       {"occluder_hypothesis", t.occluder_hypothesis},
+      {"carry_over_still_fit", t.carry_over_still_fit},
       {"support_prior", t.support_prior},
       {"max_fall_m", t.max_fall_m},
       {"gripper_reach_m", t.gripper_reach_m},
+      {"gripper_active_frames", t.gripper_active_frames},
       {"contact_motion", t.contact_motion},
       {"contact_m", t.contact_m},
       {"color_redetect", t.color_redetect},
@@ -361,9 +363,11 @@ perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
   t.depth_min_fraction = j.value("depth_min_fraction", t.depth_min_fraction);
   t.twin_redetect_radius_m = j.value("twin_redetect_radius_m", 1e9);  // older files: re-detection anywhere
   t.occluder_hypothesis = j.value("occluder_hypothesis", false);
+  t.carry_over_still_fit = j.value("carry_over_still_fit", false);
   t.support_prior = j.value("support_prior", false);
   t.max_fall_m = j.value("max_fall_m", t.max_fall_m);
   t.gripper_reach_m = j.value("gripper_reach_m", t.gripper_reach_m);
+  t.gripper_active_frames = j.value("gripper_active_frames", 1 << 30);  // older files: a parked gripper may hold too
   t.contact_motion = j.value("contact_motion", false);
   t.contact_m = j.value("contact_m", t.contact_m);
   t.color_redetect = j.value("color_redetect", false);

@@ -216,6 +216,19 @@ TEST(Export, TrackerSettingsRoundTrip) {
   old.erase("gripper_hypothesis");
   EXPECT_FALSE(perception::tracker_options_from_json(old).depth_icp);
   EXPECT_FALSE(perception::tracker_options_from_json(old).gripper_hypothesis);
+  // The settings of the latest tracker changes are part of the config too, so a store tracked
+  // before them is re-tracked rather than skipped as "same config".
+  o.tracker.carry_over_still_fit = false;
+  o.tracker.gripper_active_frames = 7;
+  const nlohmann::json k = perception::tracker_config_json(o);
+  EXPECT_NE(k, j);
+  EXPECT_FALSE(perception::tracker_options_from_json(k).carry_over_still_fit);
+  EXPECT_EQ(perception::tracker_options_from_json(k).gripper_active_frames, 7);
+  EXPECT_TRUE(perception::tracker_options_from_json(j).carry_over_still_fit);
+  old.erase("carry_over_still_fit");
+  old.erase("gripper_active_frames");
+  EXPECT_FALSE(perception::tracker_options_from_json(old).carry_over_still_fit);
+  EXPECT_GT(perception::tracker_options_from_json(old).gripper_active_frames, 1000);
 }
 
 }  // namespace
