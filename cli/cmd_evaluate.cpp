@@ -35,6 +35,11 @@ int run_evaluate(EvaluateArgs& a) {
   std::printf("  median chunk position error %.1f mm; by chunk step (mm):", r.median_xyz_m * 1e3);
   for (size_t k = 0; k < r.xyz_m_by_step.size(); k += 5) std::printf(" [%zu] %.1f", k, r.xyz_m_by_step[k] * 1e3);
   std::printf(" [%zu] %.1f\n", r.xyz_m_by_step.size() - 1, r.xyz_m_by_step.back() * 1e3);
+  if (!r.denoising.empty()) {
+    std::printf("  denoising probe, one-step x0 position error (mm) at timestep t, own / another sample's condition:\n");
+    for (const auto& l : r.denoising)
+      std::printf("    t=%-3d %8.1f %8.1f\n", l.timestep, l.own_condition_xyz_m * 1e3, l.other_condition_xyz_m * 1e3);
+  }
   return kExitOk;
 }
 
@@ -50,6 +55,7 @@ void register_evaluate(CLI::App& root, CommandList& commands) {
   app->add_option("--lag-fill", o.lag_fill, "With --lag: truncate the history, or hold the last tracked frame (default: the bundle's)")
       ->check(CLI::IsMember({"truncate", "hold"}));
   app->add_option("--threads", o.threads, "Threads")->check(CLI::Range(1, 64))->capture_default_str();
+  app->add_flag("--denoise", o.denoise, "Diffusion policies: one-step denoising error per noise level, with each sample's own and another's condition");
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the result as JSON");
   commands.push_back({app, [a] { return run_evaluate(*a); }});

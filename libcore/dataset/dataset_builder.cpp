@@ -43,9 +43,6 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
                            {"horizon", o.horizon}, {"drop_max", o.drop_max}, {"val_frac", o.val_frac}, {"seed", o.seed},
                            {"tracks", o.tracks}, {"normalization", o.normalization.to_json()},
                            {"action", "xyz (base) + rotation-6D (first two rows of R) + gripper width; a_t = frame t+1"}};
-  if (o.fit_workspace_margin_m >= 0 && o.obs != "image")
-    throw Error("--fit-workspace needs an image dataset (clouds are cropped to the fixed workspace box)",
-                ErrorContext{o.store.string(), {}, "fit_workspace", "drop --fit-workspace or use --obs image"});
   Eigen::Vector3d tcp_min = Eigen::Vector3d::Constant(1e9), tcp_max = Eigen::Vector3d::Constant(-1e9);
   DatasetSummary summary;
   for (const auto& name : names) {
@@ -100,7 +97,8 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
   }
   progress.finish();
   if (o.fit_workspace_margin_m >= 0 && total > 0) {
-    // Actions are stored raw and normalised at sampling time, so the box can be set after the pass.
+    // Actions are stored raw and normalised at sampling time, so the box can be set after the
+    // pass. The clouds were cropped to the fixed box (crop_min / crop_max), which stays.
     Normalization fitted = o.normalization;
     fitted.trans_min = tcp_min.array() - o.fit_workspace_margin_m;
     fitted.trans_max = tcp_max.array() + o.fit_workspace_margin_m;

@@ -24,9 +24,13 @@ Eigen::Vector3d Normalization::normalize_relative_track(const Eigen::Vector3d& d
   return (d.array() / rel_track_range.array()).cwiseMax(-1.0).cwiseMin(1.0);
 }
 
+bool Normalization::in_crop_box(const Eigen::Vector3d& p) const {
+  return (p.array() >= crop_min.array()).all() && (p.array() <= crop_max.array()).all();
+}
+
 nlohmann::json Normalization::to_json() const {
   auto v = [](const Eigen::Vector3d& x) { return std::vector<double>{x[0], x[1], x[2]}; };
-  return {{"trans_min", v(trans_min)}, {"trans_max", v(trans_max)}, {"max_gripper_width_m", max_gripper_width_m},
+  return {{"trans_min", v(trans_min)}, {"trans_max", v(trans_max)}, {"crop_min", v(crop_min)}, {"crop_max", v(crop_max)}, {"max_gripper_width_m", max_gripper_width_m},
           {"rel_track_range", v(rel_track_range)}, {"rotation", "6d, unnormalised"}};
 }
 
@@ -35,6 +39,8 @@ Normalization Normalization::from_json(const nlohmann::json& j) {
   Normalization n;
   n.trans_min = v(j.at("trans_min"));
   n.trans_max = v(j.at("trans_max"));
+  n.crop_min = j.contains("crop_min") ? v(j.at("crop_min")) : n.trans_min;
+  n.crop_max = j.contains("crop_max") ? v(j.at("crop_max")) : n.trans_max;
   n.max_gripper_width_m = j.at("max_gripper_width_m");
   n.rel_track_range = v(j.at("rel_track_range"));
   return n;

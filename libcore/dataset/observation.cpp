@@ -19,7 +19,7 @@ std::vector<float> cloud_observation(const cv::Mat& color, const cv::Mat& depth,
   std::vector<float> cloud;
   for (const auto& p : geometry::depth_to_points(depth, camera, depth_scale, stride_px)) {
     const Eigen::Vector3d X = geometry::transform_point(T_base_cam, p.X_cam);
-    if ((X.array() < n.trans_min.array()).any() || (X.array() > n.trans_max.array()).any()) continue;
+    if (!n.in_crop_box(X)) continue;
     const cv::Vec3b c = color.at<cv::Vec3b>(p.v, p.u);
     cloud.insert(cloud.end(), {static_cast<float>(X.x()), static_cast<float>(X.y()), static_cast<float>(X.z()), c[2] / 255.f,
                                c[1] / 255.f, c[0] / 255.f});

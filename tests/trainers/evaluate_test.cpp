@@ -126,6 +126,13 @@ TEST(Evaluate, LagRemovesTheNewestTrackFramesOfEverySample) {
   EXPECT_NE(evaluate_error(o).find("negative lag"), std::string::npos);
 }
 
+TEST(Evaluate, DenoiseNeedsADiffusionPolicy) {
+  EvaluateOptions o = options();
+  o.denoise = true;
+  const std::string e = evaluate_error(o);
+  EXPECT_NE(e.find("--denoise probes a diffusion head, and 'hist-act' has none"), std::string::npos) << e;
+}
+
 TEST(Evaluate, RefusesADatasetNormalisedDifferently) {
   // A copy of the dataset whose workspace box differs from the bundle's.
   const fs::path copy = test::scratch_path("evaluate_other_ds");

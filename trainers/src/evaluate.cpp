@@ -83,7 +83,8 @@ nlohmann::json EvaluateResult::to_json() const {
           {"first_step", error_json(first_step)},
           {"episode_start", error_json(episode_start)},
           {"xyz_m_by_step", xyz_m_by_step},
-          {"median_xyz_m", median_xyz_m}};
+          {"median_xyz_m", median_xyz_m},
+          {"denoising", DenoisingProbe::to_json(denoising)}};
 }
 
 EvaluateResult evaluate_offline(const EvaluateOptions& o) {
@@ -121,6 +122,13 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   none.random_drop = false;
   none.fixed_drop = o.lag;
   std::mt19937_64 unused(0);
+  std::unique_ptr<DenoisingProbe> probe;
+  if (o.denoise) {
+    const auto* diffusion = dynamic_cast<const policy::DiffusionPolicy*>(bundle.model.get());
+    if (!diffusion)
+      throw Error("--denoise probes a diffusion head, and '" + r.policy + "' has none", ErrorContext{o.bundle.string(), {}, "--denoise", "use it with hist-dp, dp, hist-rise or rise bundles"});
+    probe = std::make_unique<DenoisingProbe>(*diffusion, bundle.normalization);
+  }
   ProgressBar bar("evaluate " + r.policy, count, "samples", o.progress);
   std::vector<dataset::Sample> samples;
   for (int64_t i = 0; i < count; ++i) {
@@ -128,6 +136,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
     if (static_cast<int>(samples.size()) < o.batch_size && i + 1 < count) continue;
     policy::Batch batch = policy::collate(samples, bundle.config, true);
     const ag::Tensor pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));
+    if (probe && batch.size >= 2) probe->add(batch, 1000003 * static_cast<uint64_t>(i));
     for (size_t s = 0; s < samples.size(); ++s) {
       seen[samples[s].episode] = true;
       const bool is_start = samples[s].frame == start_frame.at(samples[s].episode);
@@ -158,6 +167,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   for (const auto& e : by_step) r.xyz_m_by_step.push_back(e.mean().xyz_m);
   std::nth_element(sample_means.begin(), sample_means.begin() + sample_means.size() / 2, sample_means.end());
   r.median_xyz_m = sample_means[sample_means.size() / 2];
+  if (probe) r.denoising = probe->levels();
   return r;
 }
 

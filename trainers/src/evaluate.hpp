@@ -12,6 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "trainers/src/denoising_probe.hpp"
+
 namespace histpol::trainers {
 
 struct EvaluateOptions {
@@ -27,6 +29,8 @@ struct EvaluateOptions {
   int threads = 2;
   int batch_size = 32;
   bool progress = true;
+  // Diffusion policies: also run the denoising probe (denoising_probe.hpp) on every batch.
+  bool denoise = false;
 };
 
 struct ActionError {
@@ -46,6 +50,7 @@ struct EvaluateResult {
   ActionError episode_start;           // each episode's first sample, every chunk step
   std::vector<double> xyz_m_by_step;   // [horizon]: mean position error at chunk step k
   double median_xyz_m = 0;             // median over samples of the chunk-mean position error
+  std::vector<DenoiseLevel> denoising; // with EvaluateOptions::denoise
 
   nlohmann::json to_json() const;
 };

@@ -193,9 +193,41 @@ TEST(Dataset, FitWorkspaceNormalisesOverTheDemonstrationsRange) {
   n.denormalize_action(a);
   for (int c = 0; c < 3; ++c) EXPECT_NEAR(a[c], b.fx.tcp(11)[c], 1e-5);
   for (int c = 0; c < 3; ++c) EXPECT_LE(std::abs(s.actions[static_cast<size_t>(c)]), 1.0f);
+  // The crop box stays the fixed workspace, so a fitted cloud dataset sees what a fixed one sees.
+  EXPECT_EQ(n.crop_min, Normalization{}.crop_min);
+  EXPECT_EQ(n.crop_max, Normalization{}.crop_max);
   d.obs = "cloud";
   d.out = b.dir / "ds_fit_cloud";
-  EXPECT_THROW(build_dataset(d), Error);
+  build_dataset(d);
+  DatasetOptions fixed = fixture_dataset_options(b.dir, "ds_fixed_cloud");
+  fixed.obs = "cloud";
+  build_dataset(fixed);
+  const Sample fitted_cloud = TrackDataset::open(d.out).sample_at("ep_a", 10, 0);
+  const Sample fixed_cloud = TrackDataset::open(fixed.out).sample_at("ep_a", 10, 0);
+  ASSERT_FALSE(fitted_cloud.cloud.empty());
+  EXPECT_EQ(fitted_cloud.cloud, fixed_cloud.cloud);
+  int64_t outside_action_box = 0;
+  for (size_t i = 0; i < fitted_cloud.cloud.size(); i += 6) {
+    const Eigen::Vector3d p(fitted_cloud.cloud[i], fitted_cloud.cloud[i + 1], fitted_cloud.cloud[i + 2]);
+    outside_action_box += (p.array() < n.trans_min.array()).any() || (p.array() > n.trans_max.array()).any();
+  }
+  EXPECT_GT(outside_action_box, 0) << "the table around the TCP's range is in the cloud";
+  EXPECT_NE(TrackDataset::open(d.out).normalization().trans_min, Normalization{}.trans_min);
+}
+
+TEST(Normalization, WithoutACropBoxTheCropIsTheActionBox) {
+  Normalization n;
+  n.trans_min = {0.3, -0.2, 0.0};
+  n.trans_max = {0.7, 0.2, 0.4};
+  nlohmann::json old = n.to_json();
+  old.erase("crop_min");
+  old.erase("crop_max");
+  const Normalization read = Normalization::from_json(old);
+  EXPECT_EQ(read.crop_min, n.trans_min);
+  EXPECT_EQ(read.crop_max, n.trans_max);
+  EXPECT_TRUE(read.in_crop_box({0.5, 0.0, 0.2}));
+  EXPECT_FALSE(read.in_crop_box({0.8, 0.0, 0.2}));
+  EXPECT_EQ(Normalization::from_json(n.to_json()).crop_max, Normalization{}.crop_max);
 }
 
 TEST(Dataset, ImageShiftMovesContentAndReplicatesEdges) {
