@@ -51,6 +51,11 @@ Var mean(const Var& a);
 Var sum(const Var& a, int64_t dim, bool keepdim = false);
 Var mean(const Var& a, int64_t dim, bool keepdim = false);
 Var max(const Var& a, int64_t dim, bool keepdim = false);  // values; ties go to the first
+// Max over consecutive row segments of a [Q, d]: out [S, d], row s the max over rows
+// [offsets[s], offsets[s+1]) (S + 1 ascending offsets, offsets[S] <= Q; ties go to the first
+// row). An empty segment gives `empty_value` and passes no gradient. torch_scatter's
+// segment_max_csr: a variable-size max-pool without a padded [S, max_len, d] copy.
+Var segment_max(const Var& a, const std::vector<int64_t>& offsets, double empty_value = 0.0);
 Var softmax(const Var& a, int64_t dim = -1);
 Var log_softmax(const Var& a, int64_t dim = -1);
 

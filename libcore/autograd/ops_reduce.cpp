@@ -1,5 +1,6 @@
 // Reductions (sum, mean, max) and softmax / log-softmax along one dimension. A dimension op views
 // its input as [outer, n, inner] so one loop nest serves every axis.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -124,6 +125,49 @@ Var max(const Var& a, int64_t dim, bool keepdim) {
           px[(i * ax.n + am[i * ax.inner + k]) * ax.inner + k] = pg[i * ax.inner + k];
         }
       }
+      n.add_grad(0, gx);
+    });
+  });
+}
+
+Var segment_max(const Var& a, const std::vector<int64_t>& offsets, double empty_value) {
+  if (a.ndim() != 2) throw Error("segment_max: input must be [Q, d], got " + shape_str(a.shape()));
+  if (offsets.empty() || offsets.front() < 0 || offsets.back() > a.size(0) || !std::is_sorted(offsets.begin(), offsets.end()))
+    throw Error("segment_max: offsets must ascend from >= 0 to <= " + std::to_string(a.size(0)));
+  const int64_t S = static_cast<int64_t>(offsets.size()) - 1, d = a.size(1);
+  return dispatch_float(a.dtype(), [&]<class T>() {
+    Tensor out = Tensor::empty({S, d}, a.dtype());
+    Tensor arg = Tensor::empty({S * d}, DType::kI64);  // the winning row, -1 for an empty segment
+    const T* p = a.data().data<T>();
+    T* o = out.data<T>();
+    int64_t* am = arg.data<int64_t>();
+    parallel_for(S, std::max<int64_t>(1, kElementwiseGrain / (d * 8 + 1)), [&](int64_t b, int64_t e) {
+      for (int64_t s = b; s < e; ++s) {
+        const int64_t begin = offsets[static_cast<size_t>(s)], end = offsets[static_cast<size_t>(s) + 1];
+        T* os = o + s * d;
+        int64_t* as = am + s * d;
+        if (begin == end) {
+          std::fill(os, os + d, static_cast<T>(empty_value));
+          std::fill(as, as + d, int64_t{-1});
+          continue;
+        }
+        std::copy_n(p + begin * d, d, os);
+        std::fill(as, as + d, begin);
+        for (int64_t r = begin + 1; r < end; ++r) {  // row-major: each row is one contiguous pass
+          const T* pr = p + r * d;
+          for (int64_t k = 0; k < d; ++k)
+            if (pr[k] > os[k]) os[k] = pr[k], as[k] = r;
+        }
+      }
+    });
+    return Var::make(out, {&a}, [arg, shape = a.shape(), d](const Tensor& g, GradNode& n) {
+      Tensor gx = Tensor::zeros(shape, g.dtype());
+      const T* pg = g.data<T>();
+      const int64_t* am = arg.data<int64_t>();
+      T* px = gx.data<T>();
+      const int64_t cells = arg.numel();
+      for (int64_t i = 0; i < cells; ++i)
+        if (am[i] >= 0) px[am[i] * d + i % d] += pg[i];
       n.add_grad(0, gx);
     });
   });

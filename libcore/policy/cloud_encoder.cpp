@@ -85,41 +85,38 @@ std::pair<Var, ag::Tensor> CloudEncoder::forward(const ag::Tensor& cloud, const 
   const ag::DType dtype = cloud.dtype();
   const std::vector<double> all = cloud.to_vector();
   std::vector<std::vector<Cell>> grouped(static_cast<size_t>(B));
-  int64_t M = 1, S = 1, Q = 0;
+  int64_t M = 1, Q = 0;
   for (int64_t b = 0; b < B; ++b) {
     const int64_t n = offsets[b + 1] - offsets[b];
     std::vector<double> pts(all.begin() + offsets[b] * 6, all.begin() + offsets[b + 1] * 6);
     grouped[b] = group_cloud(pts, n, config_.cloud_voxel_m, config_.max_cloud_tokens);
     M = std::max<int64_t>(M, static_cast<int64_t>(grouped[b].size()));
-    for (const Cell& cell : grouped[b]) S = std::max<int64_t>(S, static_cast<int64_t>(cell.voxels.size())), Q += static_cast<int64_t>(cell.voxels.size());
+    for (const Cell& cell : grouped[b]) Q += static_cast<int64_t>(cell.voxels.size());
   }
-  // Voxel features [Q, 6]; slot (b, m, s) of the padded [B*M, S] layout reads row index[...].
+  // Voxel features [Q, 6], in slot order: slot b * M + m owns rows [cell_rows[slot], cell_rows[slot + 1]),
+  // none for a padding slot.
   std::vector<double> features;
   features.reserve(static_cast<size_t>(std::max<int64_t>(Q, 1) * kFeatures));
-  std::vector<int64_t> index(static_cast<size_t>(B * M * S), 0);
-  ag::Tensor slot_pad = ag::Tensor::full({B * M, S, 1}, 1.0, ag::DType::kU8);
+  std::vector<int64_t> cell_rows(static_cast<size_t>(B * M + 1), 0);
   ag::Tensor padding = ag::Tensor::full({B, M}, 1.0, ag::DType::kU8);
   std::vector<double> centres(static_cast<size_t>(B * M * 3), 0.0);
   const double cell_m = config_.cloud_voxel_m * kCellVoxels;
-  int64_t row = 0;
   for (int64_t b = 0; b < B; ++b)
-    for (size_t m = 0; m < grouped[b].size(); ++m) {
-      const Cell& cell = grouped[b][m];
-      const int64_t slot = b * M + static_cast<int64_t>(m);
+    for (int64_t m = 0; m < M; ++m) {
+      const int64_t slot = b * M + m;
+      cell_rows[static_cast<size_t>(slot) + 1] = cell_rows[static_cast<size_t>(slot)];
+      if (m >= static_cast<int64_t>(grouped[b].size())) continue;
+      const Cell& cell = grouped[b][static_cast<size_t>(m)];
       padding.data<uint8_t>()[slot] = 0;
       for (int a = 0; a < 3; ++a) centres[slot * 3 + a] = (static_cast<double>(cell.key[a]) + 0.5) * cell_m;
-      for (size_t s = 0; s < cell.voxels.size(); ++s, ++row) {
-        features.insert(features.end(), cell.voxels[s].begin(), cell.voxels[s].end());
-        index[slot * S + s] = row;
-        slot_pad.data<uint8_t>()[slot * S + static_cast<int64_t>(s)] = 0;
-      }
+      for (const auto& voxel : cell.voxels) features.insert(features.end(), voxel.begin(), voxel.end());
+      cell_rows[static_cast<size_t>(slot) + 1] += static_cast<int64_t>(cell.voxels.size());
     }
   if (Q == 0) features.assign(kFeatures, 0.0);  // every cloud empty: one dummy row, all padding
   const Var h = point_mlp.forward(Var(ag::Tensor::from_values({std::max<int64_t>(Q, 1), kFeatures}, features, dtype)));
-  Var cells = ag::reshape(ag::index_select(h, 0, ag::Tensor::from_indices({B * M * S}, index)), {B * M, S, d});
-  cells = ag::max(ag::masked_fill(cells, slot_pad, -1e30), 1);  // [B*M, d]: max over the cell's voxels
+  // [B*M, d]: the max over each cell's voxels; padding cells (empty segments) are zeros.
+  Var cells = ag::segment_max(h, cell_rows, 0.0);
   const ag::Tensor cell_pad = padding.reshape({B * M, 1});
-  cells = ag::masked_fill(cells, cell_pad, 0.0);  // padding cells: zeros, not -1e30
   // The cell centre's sinusoidal encoding, in voxel units (RISE encodes voxel coordinates).
   const int64_t d6 = d / 6 * 6;
   ag::Tensor pos = ag::Tensor::zeros({B * M, d}, dtype);

@@ -55,6 +55,40 @@ TEST(OpsGradcheck, Reductions) {
   }
 }
 
+TEST(OpsGradcheck, SegmentMaxWithAnEmptySegment) {
+  Var a = leaf({7, 3}, 61);
+  // Segments of 2, 0, 4 and 1 rows: the empty one gets no gradient and passes none.
+  EXPECT_GRADCHECK((std::vector<Var>{a}), [&] { return segment_max(a, {0, 2, 2, 6, 7}, -3.0); });
+}
+
+TEST(SegmentMax, EqualsThePaddedMaskedMaxItReplaces) {
+  // The cloud encoder's old path: index rows into a padded [S, L, d] block, mask the padding to
+  // -1e30, max over L, zero the empty segments. Same values and the same gradient.
+  const Tensor x = random_tensor({9, 4}, 62);
+  const std::vector<int64_t> offsets = {0, 3, 3, 8, 9};
+  const int64_t S = 4, L = 5, d = 4;
+  std::vector<int64_t> index(static_cast<size_t>(S * L), 0);
+  Tensor pad = Tensor::full({S, L, 1}, 1.0, DType::kU8), empty = Tensor::zeros({S, 1}, DType::kU8);
+  for (int64_t s = 0; s < S; ++s) {
+    empty.data<uint8_t>()[s] = offsets[s] == offsets[s + 1];
+    for (int64_t r = offsets[s]; r < offsets[s + 1]; ++r) {
+      index[static_cast<size_t>(s * L + r - offsets[s])] = r;
+      pad.data<uint8_t>()[s * L + r - offsets[s]] = 0;
+    }
+  }
+  Var a(x, true), b(x, true);
+  const Var padded = masked_fill(max(masked_fill(reshape(index_select(a, 0, Tensor::from_indices({S * L}, index)), {S, L, d}), pad, -1e30), 1), empty, 0.0);
+  const Var direct = segment_max(b, offsets);
+  ASSERT_EQ(direct.shape(), (Shape{S, d}));
+  EXPECT_EQ(direct.data().to_vector(), padded.data().to_vector());
+  const Tensor w = random_tensor({S, d}, 63);
+  sum(mul(padded, Var(w))).backward();
+  sum(mul(direct, Var(w))).backward();
+  EXPECT_EQ(b.grad().to_vector(), a.grad().to_vector());
+  EXPECT_THROW(segment_max(b, {0, 5, 3}), Error);
+  EXPECT_THROW(segment_max(b, {0, 10}), Error);
+}
+
 TEST(OpsGradcheck, SoftmaxAndLogSoftmaxOnEveryAxis) {
   Var a = leaf({2, 3, 4}, 7, -2, 2);
   for (int64_t d = 0; d < 3; ++d) {
