@@ -1,6 +1,6 @@
 // The denoising probe: its per-level errors are the one-step x0 estimates computed by hand, a
-// batch whose samples are the same sample reads the same with its own and another's condition,
-// and the probe refuses batches it cannot measure.
+// sample partnered with a copy of itself reads the same with either condition, and the probe
+// refuses batches it cannot measure.
 #include "trainers/src/denoising_probe.hpp"
 
 #include <gtest/gtest.h>
@@ -40,11 +40,11 @@ struct Probed {
 TEST(DenoisingProbe, LevelErrorsAreTheOneStepX0EstimatesByHand) {
   const Probed p;
   const dataset::Normalization norm;
-  const policy::Batch batch = policy::collate({with_actions(ambiguous_observation(p.config, -1, 12), p.config, -0.4f),
-                                               with_actions(ambiguous_observation(p.config, +1, 15), p.config, 0.3f)},
-                                              p.config, true);
+  const dataset::Sample left = with_actions(ambiguous_observation(p.config, -1, 12), p.config, -0.4f);
+  const dataset::Sample right = with_actions(ambiguous_observation(p.config, +1, 15), p.config, 0.3f);
+  const policy::Batch batch = policy::collate({left, right}, p.config, true);
   DenoisingProbe probe(p.diffusion(), norm);
-  probe.add(batch, 77);
+  probe.add(batch, policy::collate({right, left}, p.config, false), 77);
   const auto levels = probe.levels();
   const int T = p.diffusion().head.schedule().train_steps();
   ASSERT_GE(levels.size(), 5u);
@@ -84,20 +84,20 @@ TEST(DenoisingProbe, LevelErrorsAreTheOneStepX0EstimatesByHand) {
   EXPECT_EQ(j[0].at("timestep"), 0);
 }
 
-TEST(DenoisingProbe, AnotherCopyOfTheSameSampleReadsTheSame) {
+TEST(DenoisingProbe, ACopyOfTheSampleAsItsPartnerReadsTheSame) {
   const Probed p;
   const dataset::Sample s = with_actions(ambiguous_observation(p.config, +1, 10), p.config, 0.1f);
   DenoisingProbe probe(p.diffusion(), dataset::Normalization{});
-  probe.add(policy::collate({s, s, s}, p.config, true), 5);
+  probe.add(policy::collate({s, s, s}, p.config, true), policy::collate({s, s, s}, p.config, false), 5);
   for (const auto& l : probe.levels()) EXPECT_DOUBLE_EQ(l.own_condition_xyz_m, l.other_condition_xyz_m) << l.timestep;
 }
 
-TEST(DenoisingProbe, RefusesABatchWithoutTargetsOrAnotherSample) {
+TEST(DenoisingProbe, RefusesABatchWithoutTargetsOrWithoutAPartnerForEachSample) {
   const Probed p;
   const dataset::Sample s = with_actions(ambiguous_observation(p.config, +1, 10), p.config, 0.1f);
   DenoisingProbe probe(p.diffusion(), dataset::Normalization{});
-  EXPECT_THROW(probe.add(policy::collate({s}, p.config, true), 1), Error);
-  EXPECT_THROW(probe.add(policy::collate({s, s}, p.config, false), 1), Error);
+  EXPECT_THROW(probe.add(policy::collate({s, s}, p.config, true), policy::collate({s}, p.config, false), 1), Error);
+  EXPECT_THROW(probe.add(policy::collate({s, s}, p.config, false), policy::collate({s, s}, p.config, false), 1), Error);
 }
 
 }  // namespace

@@ -18,15 +18,6 @@ double xyz_error(const float* pred, const float* target, const dataset::Normaliz
   return std::sqrt((p[0] - t[0]) * (p[0] - t[0]) + (p[1] - t[1]) * (p[1] - t[1]) + (p[2] - t[2]) * (p[2] - t[2]));
 }
 
-// The condition rows rolled by one: sample i gets sample i+1's readout token.
-ag::Tensor rolled(const ag::Tensor& cond) {
-  const int64_t B = cond.size(0), d = cond.size(1);
-  ag::Tensor out = ag::Tensor::empty({B, d}, cond.dtype());
-  const float* in = cond.data<float>();
-  for (int64_t i = 0; i < B; ++i) std::copy(in + ((i + 1) % B) * d, in + ((i + 1) % B + 1) * d, out.data<float>() + i * d);
-  return out;
-}
-
 }  // namespace
 
 DenoisingProbe::DenoisingProbe(const policy::DiffusionPolicy& policy, const dataset::Normalization& normalization)
@@ -38,12 +29,14 @@ DenoisingProbe::DenoisingProbe(const policy::DiffusionPolicy& policy, const data
   other_sum_.assign(timesteps_.size(), 0.0);
 }
 
-void DenoisingProbe::add(const policy::Batch& batch, uint64_t seed) {
-  if (!batch.actions.defined() || batch.size < 2) throw Error("denoising probe: needs a batch of >= 2 samples with action targets");
+void DenoisingProbe::add(const policy::Batch& batch, const policy::Batch& partners, uint64_t seed) {
+  if (!batch.actions.defined()) throw Error("denoising probe: the batch has no action targets");
+  if (partners.size != batch.size)
+    throw Error("denoising probe: " + std::to_string(partners.size) + " partner samples for " + std::to_string(batch.size) + " samples");
   ag::NoGradGuard no_grad;
   const int64_t B = batch.size, H = batch.actions.size(1), A = batch.actions.size(2);
   const ag::Tensor own = policy_.condition(batch).data();
-  const ag::Tensor other = rolled(own);
+  const ag::Tensor other = policy_.condition(partners).data();
   const auto& schedule = policy_.head.schedule();
   for (size_t level = 0; level < timesteps_.size(); ++level) {
     const int t = timesteps_[level];

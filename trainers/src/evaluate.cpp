@@ -130,13 +130,18 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
     probe = std::make_unique<DenoisingProbe>(*diffusion, bundle.normalization);
   }
   ProgressBar bar("evaluate " + r.policy, count, "samples", o.progress);
-  std::vector<dataset::Sample> samples;
+  std::vector<dataset::Sample> samples, partners;
   for (int64_t i = 0; i < count; ++i) {
-    samples.push_back(ds.sample(split, count == available ? i : i * available / count, unused, none));
+    const int64_t index = count == available ? i : i * available / count;
+    samples.push_back(ds.sample(split, index, unused, none));
+    // The probe's partner: half the split away, so in another episode (a split lists its
+    // episodes' samples one episode after another).
+    if (probe) partners.push_back(ds.sample(split, (index + available / 2) % available, unused, none));
     if (static_cast<int>(samples.size()) < o.batch_size && i + 1 < count) continue;
     policy::Batch batch = policy::collate(samples, bundle.config, true);
     const ag::Tensor pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));
-    if (probe && batch.size >= 2) probe->add(batch, 1000003 * static_cast<uint64_t>(i));
+    if (probe) probe->add(batch, policy::collate(partners, bundle.config, false), 1000003 * static_cast<uint64_t>(i));
+    partners.clear();
     for (size_t s = 0; s < samples.size(); ++s) {
       seen[samples[s].episode] = true;
       const bool is_start = samples[s].frame == start_frame.at(samples[s].episode);
