@@ -288,11 +288,24 @@ Var silu(const Var& a) {
                  return s * (1 + x * (1 - s));
                });
 }
+namespace {
+
+// tanh(softplus(x)) from one exp: with e = exp(x), tanh(log(1 + e)) = ((1 + e)^2 - 1) / ((1 + e)^2 + 1)
+// = n / (n + 2), n = e (e + 2). Above x = 20 it is 1 to working precision (and e^2 would
+// overflow float near x = 44); below, n is never a difference of near-equal terms.
+template <class T> T tanh_softplus(T x, T e) { return x > T(20) ? T(1) : e * (e + T(2)) / (e * (e + T(2)) + T(2)); }
+
+}  // namespace
+
 Var mish(const Var& a) {
-  return unary(a, true, false, [](auto x) { return x * std::tanh(softplus(x)); },
+  // x tanh(softplus(x)); the derivative t + x (1 - t^2) sigmoid(x) reuses the same exp. One
+  // transcendental instead of exp, log1p and tanh: Mish is a tenth of a diffusion U-Net step.
+  return unary(a, true, false, [](auto x) { return x * tanh_softplus(x, std::exp(x)); },
                [](auto x, auto) {
-                 const auto t = std::tanh(softplus(x));
-                 return t + x * (1 - t * t) * sigmoid_of(x);
+                 using T = decltype(x);
+                 const T e = std::exp(x), t = tanh_softplus(x, e);
+                 const T sigmoid = x > T(20) ? T(1) : e / (T(1) + e);
+                 return t + x * (T(1) - t * t) * sigmoid;
                });
 }
 

@@ -20,6 +20,27 @@ TEST(OpsForward, GeluMatchesTorchValues) {
   EXPECT_NEAR(y[2], 1.9544997361036416, 1e-12);
 }
 
+TEST(OpsForward, MishAndItsDerivativeMatchTheLongDoubleFormulaFromMinus100To100) {
+  // mish(x) = x tanh(log(1 + e^x)), d/dx = tanh(sp) + x (1 - tanh(sp)^2) sigmoid(x), in long
+  // double, against the one-exp form in float and double: the tails, the x = 20 switch, zero.
+  std::vector<double> xs = {-100, -40, -20.5, -5, -1, -1e-3, 0, 1e-3, 0.5, 1, 3, 19.9, 20, 20.1, 44, 60, 100};
+  for (double x = -8; x <= 8; x += 0.37) xs.push_back(x);
+  for (DType dtype : {DType::kF32, DType::kF64}) {
+    Var v(Tensor::from_values({static_cast<int64_t>(xs.size())}, xs, dtype), true);
+    const Var y = mish(v);
+    sum(y).backward();
+    const auto got = y.data().to_vector(), grad = v.grad().to_vector();
+    const double tol = dtype == DType::kF32 ? 2e-6 : 1e-13;
+    for (size_t i = 0; i < xs.size(); ++i) {
+      const long double x = static_cast<long double>(static_cast<float>(xs[i]) == xs[i] || dtype == DType::kF64 ? xs[i] : static_cast<float>(xs[i]));
+      const long double t = std::tanh(std::log1p(std::exp(x))), sig = 1 / (1 + std::exp(-x));
+      const long double want = x * t, dwant = t + x * (1 - t * t) * sig;
+      EXPECT_NEAR(got[i], static_cast<double>(want), tol * std::max<double>(1, std::abs(static_cast<double>(want)))) << xs[i];
+      EXPECT_NEAR(grad[i], static_cast<double>(dwant), tol * std::max<double>(1, std::abs(static_cast<double>(dwant)))) << xs[i];
+    }
+  }
+}
+
 TEST(OpsForward, CrossEntropyMatchesHandComputation) {
   Var logits(Tensor::from_values({2, 3}, {1, 2, 3, 0, 0, 0}, DType::kF64));
   Tensor target = Tensor::from_indices({2}, {2, 1});
