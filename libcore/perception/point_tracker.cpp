@@ -444,6 +444,16 @@ FrameTracks OnlineTracker::start(const TrackerFrame& f, const std::vector<TrackQ
     }
     for (ObjectState& o : s.objects) {
       o.on_table = o.rest_z < table_z + 0.02;
+      // What it rests on, if not the table: the touching object with the highest top below it.
+      double top_best = -1e9;
+      for (size_t b = 0; !o.on_table && b < s.objects.size(); ++b) {
+        const ObjectState& p = s.objects[b];
+        if (&p == &o || p.surface.points.empty()) continue;
+        double top = -1e9;
+        for (const Eigen::Vector3d& m : p.surface.points) top = std::max(top, m.z());
+        if (top < o.rest_z + 0.02 && top > top_best && in_contact(o.surface, Eigen::Matrix4d::Identity(), p.surface, Eigen::Matrix4d::Identity(), s.opt.contact_m))
+          o.base = static_cast<int>(b), top_best = top;
+      }
       o.volume = detail::object_volume(o.surface, f.T_base_cam.topRightCorner<3, 1>());
     }
     for (size_t a = 0; a < s.objects.size(); ++a)
@@ -576,7 +586,13 @@ FrameTracks OnlineTracker::update(const TrackerFrame& f) {
   }
   if (s.opt.kind == TrackerKind::k3d && s.opt.contact_motion) s.follow_contacts(T_before, f);
   if (s.opt.kind == TrackerKind::k3d)
-    for (ObjectState& o : s.objects) s.settle(o), o.contact_step = false;
+    for (size_t k = 0; k < s.objects.size(); ++k) {
+      ObjectState& o = s.objects[k];
+      o.still_frames = State::moving_prediction(T_before[k], o.T) ? 0 : std::min(o.still_frames + 1, 1000);
+      s.settle(o, f), o.contact_step = false;
+    }
+  if (s.opt.kind == TrackerKind::k3d)
+    for (ObjectState& o : s.objects) s.seat(o, f);
   if (s.opt.kind == TrackerKind::k3d && s.opt.color_redetect) s.update_color_scene(f);
   if (s.opt.kind == TrackerKind::k3d && s.opt.occluder_hypothesis)
     for (ObjectState& o : s.objects) o.occluder = occluder_pixels(o.surface, o.T, view, s.occluder_options());

@@ -58,6 +58,9 @@ struct TrackerOptions {
   double max_fall_m = 0.2;          // ... when floating at most this far above their resting height
   double gripper_reach_m = 0.15;    // ... and farther than this from the TCP (it may hold them) ...
   int gripper_active_frames = 10;   // ... if the TCP moved in the last this many frames (a parked robot holds nothing)
+  bool upright_prior = true;        // ... and stand upright on their base, as at the start (support_prior.cpp)
+  bool settle_reseeds = true;       // ... and a settled object's points are re-seeded on its settled pose
+  bool seat_on_base = true;         // an object that started on another (a lid on its box) sits on it again when near
   bool contact_motion = true;       // an object may move with a touching object that moved (box and lid)
   double contact_m = 0.03;          // surfaces closer than this touch (samples stop short of mask borders)
   bool depth_search = true;         // a lost object that left its pose is looked for nearby on the depth (lost_objects.cpp)

@@ -57,6 +57,9 @@ nlohmann::json tracker_config_json(const TrackStageOptions& o) {
       {"max_fall_m", t.max_fall_m},
       {"gripper_reach_m", t.gripper_reach_m},
       {"gripper_active_frames", t.gripper_active_frames},
+      {"upright_prior", t.upright_prior},
+      {"settle_reseeds", t.settle_reseeds},
+      {"seat_on_base", t.seat_on_base},
       {"contact_motion", t.contact_motion},
       {"contact_m", t.contact_m},
       {"color_redetect", t.color_redetect},
@@ -368,6 +371,9 @@ perception::TrackerOptions tracker_options_from_json(const nlohmann::json& j) {
   t.max_fall_m = j.value("max_fall_m", t.max_fall_m);
   t.gripper_reach_m = j.value("gripper_reach_m", t.gripper_reach_m);
   t.gripper_active_frames = j.value("gripper_active_frames", 1 << 30);  // older files: a parked gripper may hold too
+  t.upright_prior = j.value("upright_prior", false);
+  t.settle_reseeds = j.value("settle_reseeds", false);
+  t.seat_on_base = j.value("seat_on_base", false);
   t.contact_motion = j.value("contact_motion", false);
   t.contact_m = j.value("contact_m", t.contact_m);
   t.color_redetect = j.value("color_redetect", false);

@@ -77,6 +77,8 @@ struct ObjectState {
   // (`prev_tcp` is this frame's TCP once update() has read it.)
   double rest_z = 0;          // lowest first-frame surface point (base z)
   bool on_table = false;
+  int still_frames = 0;       // frames in a row whose steps left its pose where it was
+  int base = -1;              // the object it rested on at the start (a lid's box), if any
 };
 
 inline double depth_at(const cv::Mat& depth, double u, double v, double scale) { return median_depth_m(depth, u, v, scale); }
@@ -174,7 +176,8 @@ struct OnlineTracker::State {
   // Lost inside a container that held still around it for a few frames.
   static bool contained(const ObjectState& o) { return o.lost_frames > 0 && o.container >= 0 && o.contained_frames >= 3; }
   // support_prior.cpp
-  void settle(ObjectState& o);
+  void settle(ObjectState& o, const TrackerFrame& f);
+  void seat(ObjectState& o, const TrackerFrame& f);
   // lost_objects.cpp
   void redetect(ObjectState& o, const cv::Mat& gray, const TrackerFrame& f, uint64_t seed);
   bool redetect_by_color(ObjectState& o, const TrackerFrame& f);

@@ -120,3 +120,29 @@ TEST(TrackStage, BadPromptFileFailsBeforeAnyWork) {
   }
   EXPECT_FALSE(fs::exists(track_file_path(dir / "store/episodes/ep0", "3d")));
 }
+
+// Settings the tracker gained are written to the tracker config and read back; a config written
+// before them lacks the keys and gets the earlier behaviour (off), so a bundle deploys the
+// tracker its tracks were made with.
+TEST(TrackStage, TrackerConfigCarriesTheRestingObjectSettings) {
+  TrackStageOptions o;
+  const nlohmann::json on = tracker_config_json(o);
+  EXPECT_TRUE(tracker_options_from_json(on).upright_prior);
+  EXPECT_TRUE(tracker_options_from_json(on).settle_reseeds);
+  EXPECT_TRUE(tracker_options_from_json(on).seat_on_base);
+  o.tracker.upright_prior = false;
+  o.tracker.settle_reseeds = false;
+  o.tracker.seat_on_base = false;
+  const nlohmann::json off = tracker_config_json(o);
+  EXPECT_NE(off, on);
+  EXPECT_FALSE(tracker_options_from_json(off).upright_prior);
+  EXPECT_FALSE(tracker_options_from_json(off).settle_reseeds);
+  EXPECT_FALSE(tracker_options_from_json(off).seat_on_base);
+  nlohmann::json old = on;
+  old.erase("upright_prior");
+  old.erase("settle_reseeds");
+  old.erase("seat_on_base");
+  EXPECT_FALSE(tracker_options_from_json(old).upright_prior);
+  EXPECT_FALSE(tracker_options_from_json(old).settle_reseeds);
+  EXPECT_FALSE(tracker_options_from_json(old).seat_on_base);
+}

@@ -4,7 +4,8 @@
 // 50-episode measurement in docs/results.md: 9, where the tracker must carry the toy into its box
 // by its colour and keep it there through the shuffle; 3 and 8, which it used to get wrong; 5001,
 // the second episode of the 3-seed table, in which a covering lid was taken for a container);
-// and objects the hand moves (seeds 11, 48, 47: a lifted lid, a box set down, the lost toy).
+// and objects the hand moves (seeds 11, 48, 47, 2, 39: a lifted lid, a box set down, the lost
+// toy, a box set down tilted, a lid set back down off its box).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -135,6 +136,29 @@ TEST(TrackerGuessHard, DepthSearchPlacesTheToyOnlyWhereItsColourIs) {
   const EvalReport r = evaluate("3d", 47);
   EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/toy")).within_2cm, 0.9);
   EXPECT_EQ(r.containment.at("guess_hard").toy_in_correct_box, 1);
+}
+
+// Seed 2: the hand carries box_0 23 cm across in eight frames and sets it down. Its track
+// arrives tilted by 17 degrees about the camera's viewing direction (the front face turns within
+// its own plane, which the depth does not see) and 2-3 cm high, with its Lucas-Kanade points
+// slid along the stripes so that each next frame fits that pose again. Once the box stands
+// still it must be stood upright and lowered, and its points re-seeded there (box_0 within
+// 2 cm: 94.5 %; 75.3 % with neither `upright_prior` nor `settle_reseeds`, 79.0 % upright without
+// re-seeding, 84.4 % re-seeded but not upright).
+TEST(TrackerGuessHard, StandsABoxSetDownAfterTheShuffleUprightOnTheTable) {
+  const EvalReport r = evaluate("3d", 2);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/box_0")).within_2cm, 0.9);
+}
+
+// Seed 39: in the shuffle the hand carries box_0 by lid_0 and sets both down; lid_0's track ends
+// 5 cm down and 2.5 cm forward, on the box's front face (a thin lid agrees with the depth on any
+// plane), and stays there, shown as visible, for the rest of the episode. A lid that started on
+// its box must sit on it again when it is that near its seat and the depth supports the seat
+// (lid_0 within 2 cm: 97.4 %; 59.5 % without `seat_on_base`, and also without `settle_reseeds`,
+// which leaves the box under it 2 cm high).
+TEST(TrackerGuessHard, SeatsALidBackOnItsBox) {
+  const EvalReport r = evaluate("3d", 39);
+  EXPECT_GE(Metrics::from(r.by_object.at("guess_hard/lid_0")).within_2cm, 0.9);
 }
 
 }  // namespace
