@@ -60,9 +60,9 @@ for task in $tasks; do
     "$histpol" track-eval "$d/store" --write-oracle oracle
     "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 $fit $image_flags --quiet
   fi
-  # Clouds are cropped to the fixed workspace box, so the cloud dataset has no --fit-workspace.
+  # FIT fits the action box for clouds too; the clouds stay cropped to the fixed workspace box.
   if [[ " $policies " == *rise* ]] && [ ! -f "$d/ds_cloud/dataset.json" ]; then
-    "$histpol" dataset "$d/store" --out "$d/ds_cloud" --obs cloud --voxel-m "$cloud_voxel" --val-frac 0.1 --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds_cloud" --obs cloud --voxel-m "$cloud_voxel" --val-frac 0.1 $fit --quiet
   fi
   "$histpol" track-eval "$d/store" --json > "$d/track_eval_3d.json"
   # ACT: no tracks, so no SE(3) augmentation (its image cannot move with the actions). The
