@@ -84,7 +84,7 @@ ag::Tensor NoiseSchedule::ddim_step(const ag::Tensor& x_t, const ag::Tensor& eps
   const double sa = std::sqrt(a_t), sb = std::sqrt(1.0 - a_t), sp = std::sqrt(a_prev), sd = std::sqrt(1.0 - a_prev);
   return map_elements(x_t, [&](int64_t i) {
     const double e = element(eps, i);
-    const double x0 = std::clamp((element(x_t, i) - sb * e) / sa, -1.0, 1.0);  // clip_sample
+    const double x0 = estimate_x0(element(x_t, i), e, sa, sb);
     return sp * x0 + sd * e;  // eta = 0: no fresh noise; the direction uses the predicted epsilon
   });
 }

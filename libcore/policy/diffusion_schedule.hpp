@@ -4,6 +4,7 @@
 // clip_sample to [-1, 1], set_alpha_to_one, steps_offset 0, eta 0.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <vector>
@@ -11,6 +12,12 @@
 #include "libcore/autograd/tensor.hpp"
 
 namespace histpol::policy {
+
+// The clean sample a noise prediction implies, x0 = (x_t - sqrt(1 - abar) eps) / sqrt(abar),
+// clipped to the action range [-1, 1] (clip_sample), given sqrt(abar) and sqrt(1 - abar).
+inline double estimate_x0(double x_t, double eps, double sqrt_abar, double sqrt_one_minus_abar) {
+  return std::clamp((x_t - sqrt_one_minus_abar * eps) / sqrt_abar, -1.0, 1.0);
+}
 
 class NoiseSchedule {
  public:

@@ -52,7 +52,7 @@ void DenoisingProbe::add(const policy::Batch& batch, const policy::Batch& partne
         const float* xt = x_t.data<float>() + i * H * A;
         const float* e = eps.data<float>() + i * H * A;
         for (int64_t k = 0; k < H * A; ++k)  // DDIM's x0 estimate, clipped as the sampler clips it
-          x0[static_cast<size_t>(k)] = static_cast<float>(std::clamp((xt[k] - std::sqrt(1.0 - a) * e[k]) / std::sqrt(a), -1.0, 1.0));
+          x0[static_cast<size_t>(k)] = static_cast<float>(policy::estimate_x0(xt[k], e[k], std::sqrt(a), std::sqrt(1.0 - a)));
         const float* target = batch.actions.data<float>() + i * H * A;
         for (int64_t h = 0; h < H; ++h) sum += xyz_error(x0.data() + h * A, target + h * A, normalization_);
       }
