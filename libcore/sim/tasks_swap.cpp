@@ -112,9 +112,14 @@ class SwapHard : public Task {
     empty_ = coasters_[empty];
   }
 
-  std::optional<Phase> phase(int k, const World& w, Rng& rng) override {
+  std::optional<Phase> phase(int k, const World& w, Rng&) override {
     if (k == 0) {
-      a_ = toys_[rng.below(2)];
+      // The expert always moves the toy nearer the corner first, as one consistent operator
+      // would. A coin here made the first reach bimodal: a policy that regresses one chunk (ACT's
+      // L1) then reaches between the toys, and nothing in the first frame says which one the
+      // demonstration took. The judge below still accepts either toy.
+      const auto to_corner = [&](int toy) { return (w.pose(toy).translation() - corner()).head<2>().norm(); };
+      a_ = to_corner(toys_[0]) <= to_corner(toys_[1]) ? toys_[0] : toys_[1];
       b_ = a_ == toys_[0] ? toys_[1] : toys_[0];
       a0_ = w.support_of(a_);
       b0_ = w.support_of(b_);

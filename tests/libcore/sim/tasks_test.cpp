@@ -237,5 +237,28 @@ TEST(Evaluate, ExpertPolicyScoresPerfectlyAndIdleScoresZero) {
   EXPECT_GT(idle.preload_frames, 4 * 50);  // it saw the pre-loaded memory
 }
 
+// swap_hard's first pick is not a coin: the expert takes the toy nearer the corner, so the first
+// reach is one target a policy can see in the first frame (tasks_swap.cpp).
+TEST(Tasks, SwapHardExpertFirstMovesTheToyNearerTheCorner) {
+  const Eigen::Vector2d corner(0.30, -0.30);
+  int firsts[2] = {0, 0};
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    SimOptions o;
+    o.task = "swap_hard";
+    SimEnv env(o);
+    env.reset(seed);
+    const World& w = env.world();
+    const auto to_corner = [&](const char* name) { return (w.pose(w.find(name)).translation().head<2>() - corner).norm(); };
+    const std::string nearer = to_corner("toy_0") <= to_corner("toy_1") ? "toy_0" : "toy_1";
+    const TrialResult r = run("swap_hard", seed, false);
+    ASSERT_FALSE(r.decisions.empty()) << "seed " << seed;
+    EXPECT_EQ(r.decisions.front().choice, "grasp " + nearer) << "seed " << seed;
+    ++firsts[nearer == "toy_0" ? 0 : 1];
+  }
+  // Both toys come first in some layouts, so the rule is about position, not the name.
+  EXPECT_GT(firsts[0], 0);
+  EXPECT_GT(firsts[1], 0);
+}
+
 }  // namespace
 }  // namespace histpol::sim
