@@ -2,6 +2,7 @@
 #include "libcore/dataset/normalization.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace histpol::dataset {
 
@@ -15,9 +16,22 @@ void Normalization::normalize_action(double* a) const {
   a[9] = a[9] / max_gripper_width_m * 2 - 1;
 }
 
+namespace {
+// One normalised workspace coordinate back to metres along axis i.
+double denormalize_coordinate(const Normalization& n, int i, double v) { return (v + 1) / 2 * (n.trans_max[i] - n.trans_min[i]) + n.trans_min[i]; }
+}  // namespace
+
 void Normalization::denormalize_action(double* a) const {
-  for (int i = 0; i < 3; ++i) a[i] = (a[i] + 1) / 2 * (trans_max[i] - trans_min[i]) + trans_min[i];
+  for (int i = 0; i < 3; ++i) a[i] = denormalize_coordinate(*this, i, a[i]);
   a[9] = (a[9] + 1) / 2 * max_gripper_width_m;
+}
+
+double Normalization::position_distance_m(const double* a, const double* b) const {
+  // Denormalised exactly as denormalize_action does, so the distance equals the one between two
+  // denormalised actions to the last bit.
+  double d[3];
+  for (int i = 0; i < 3; ++i) d[i] = denormalize_coordinate(*this, i, a[i]) - denormalize_coordinate(*this, i, b[i]);
+  return std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
 }
 
 Eigen::Vector3d Normalization::normalize_relative_track(const Eigen::Vector3d& d) const {

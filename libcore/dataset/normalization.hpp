@@ -24,6 +24,9 @@ struct Normalization {
 
   void normalize_action(double* a10) const;     // in place, 10-D
   void denormalize_action(double* a10) const;
+  // The distance in metres between the positions of two normalised actions (10-D each): how far
+  // apart the two TCP targets are in the base frame.
+  double position_distance_m(const double* a10, const double* b10) const;
   // A base-frame position to the workspace's [-1, 1] (unclipped), as the action's xyz.
   Eigen::Vector3d normalize_position(const Eigen::Vector3d& p_base) const;
   Eigen::Vector3d normalize_relative_track(const Eigen::Vector3d& displacement_m) const;

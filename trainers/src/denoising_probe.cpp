@@ -13,9 +13,7 @@ namespace {
 double xyz_error(const float* pred, const float* target, const dataset::Normalization& norm) {
   double p[10], t[10];
   for (int c = 0; c < 10; ++c) p[c] = pred[c], t[c] = target[c];
-  norm.denormalize_action(p);
-  norm.denormalize_action(t);
-  return std::sqrt((p[0] - t[0]) * (p[0] - t[0]) + (p[1] - t[1]) * (p[1] - t[1]) + (p[2] - t[2]) * (p[2] - t[2]));
+  return norm.position_distance_m(p, t);
 }
 
 }  // namespace

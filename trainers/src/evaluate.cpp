@@ -25,9 +25,9 @@ struct ErrorSum {
     std::copy(pred_norm, pred_norm + 10, p);
     std::copy(target_norm, target_norm + 10, t);
     for (int k = 0; k < 10; ++k) l1 += std::abs(p[k] - t[k]) / 10.0;
+    xyz += norm.position_distance_m(p, t);
     norm.denormalize_action(p);
     norm.denormalize_action(t);
-    xyz += std::sqrt((p[0] - t[0]) * (p[0] - t[0]) + (p[1] - t[1]) * (p[1] - t[1]) + (p[2] - t[2]) * (p[2] - t[2]));
     const Eigen::Matrix3d Rp = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(p + 3));
     const Eigen::Matrix3d Rt = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(t + 3));
     const double c = std::clamp(((Rp.transpose() * Rt).trace() - 1.0) / 2.0, -1.0, 1.0);

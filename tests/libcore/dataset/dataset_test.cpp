@@ -4,7 +4,9 @@
 #include "libcore/dataset/dataset.hpp"
 
 #include <gtest/gtest.h>
+
 #include <algorithm>
+#include <cmath>
 #include <opencv2/core.hpp>
 
 #include "formats/ingest/ingest.hpp"
@@ -213,6 +215,25 @@ TEST(Dataset, FitWorkspaceNormalisesOverTheDemonstrationsRange) {
   }
   EXPECT_GT(outside_action_box, 0) << "the table around the TCP's range is in the cloud";
   EXPECT_NE(TrackDataset::open(d.out).normalization().trans_min, Normalization{}.trans_min);
+}
+
+TEST(Normalization, PositionDistanceIsTheDistanceOfTheDenormalisedTargets) {
+  Normalization n;
+  n.trans_min = {0.3, -0.2, 0.0};
+  n.trans_max = {0.7, 0.2, 0.4};
+  // Opposite corners of the box in x and y, the same z: the box's xy diagonal.
+  const double a[10] = {-1, -1, 0.5, 1, 0, 0, 0, 1, 0, 0}, b[10] = {1, 1, 0.5, 0, 1, 0, 1, 0, 0, 1};
+  EXPECT_NEAR(n.position_distance_m(a, b), std::hypot(0.4, 0.4), 1e-15);
+  EXPECT_EQ(n.position_distance_m(a, a), 0.0);
+  // Bit for bit what denormalising both and measuring gives (evaluate's errors depend on it).
+  const double c[10] = {0.137, -0.61, 0.93, 1, 0, 0, 0, 1, 0, 0.2};
+  double pc[10], pb[10];
+  std::copy(c, c + 10, pc);
+  std::copy(b, b + 10, pb);
+  n.denormalize_action(pc);
+  n.denormalize_action(pb);
+  const double direct = std::sqrt((pc[0] - pb[0]) * (pc[0] - pb[0]) + (pc[1] - pb[1]) * (pc[1] - pb[1]) + (pc[2] - pb[2]) * (pc[2] - pb[2]));
+  EXPECT_EQ(n.position_distance_m(c, b), direct);
 }
 
 TEST(Normalization, WithoutACropBoxTheCropIsTheActionBox) {
