@@ -2,8 +2,8 @@
 // softmax and the value product run back to back on cache-resident blocks, and only the
 // probabilities are saved. Pairs are spread over threads; their GEMMs then run single-threaded.
 #include <cmath>
-#include <limits>
 
+#include "libcore/autograd/attention_softmax.hpp"
 #include "libcore/autograd/dropout_mask.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
@@ -47,30 +47,11 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
         const int64_t b = bh / H;
         T* S = pp + bh * Lq * Lk;
         gemm<T>(false, true, Lq, Lk, D, pq + bh * Lq * D, pk + bh * Lk * D, S, false);
-        for (int64_t i = 0; i < Lq; ++i) {
-          T* row = S + i * Lk;
-          T m = -std::numeric_limits<T>::infinity();
-          for (int64_t j = 0; j < Lk; ++j) {
-            const bool hidden = (pm && pm[b * Lk + j]) || (causal && j > i);
-            row[j] = hidden ? -std::numeric_limits<T>::infinity() : row[j] * static_cast<T>(sc);
-            m = std::max(m, row[j]);
-          }
-          if (m == -std::numeric_limits<T>::infinity()) {
-            std::fill_n(row, Lk, T(0));  // every key hidden: output zeros, not NaN
-            continue;
-          }
-          T s = 0;
-          for (int64_t j = 0; j < Lk; ++j) s += (row[j] = std::exp(row[j] - m));
-          const T inv = T(1) / s;
-          for (int64_t j = 0; j < Lk; ++j) row[j] *= inv;
-        }
+        detail::masked_softmax_block(S, Lq, Lk, pm ? pm + b * Lk : nullptr, causal, static_cast<T>(sc));
         T* Pd = S;
         if (drop) {
           Pd = dropped.data<T>() + bh * Lq * Lk;
-          for (int64_t i = 0; i < Lq; ++i) {
-            detail::drop_row(S + i * Lk, Pd + i * Lk, Lk, dropout_seed,
-                             static_cast<uint64_t>((bh * Lq + i) * Lk), threshold, keep_scale);
-          }
+          detail::drop_block(S, Pd, Lq, Lk, dropout_seed, static_cast<uint64_t>(bh * Lq * Lk), threshold, keep_scale);
         }
         gemm<T>(false, false, Lq, D, Lk, Pd, pv + bh * Lk * D, po + bh * Lq * D, false);
       }
@@ -99,20 +80,7 @@ Var scaled_dot_product_attention(const Var& q, const Var& k, const Var& v,
               // dS = P * (dP - rowsum(dP * P)) with dP = dO V^T, scaled for the score scale.
               T* dS = ds_all.data<T>() + bh * Lq * Lk;
               gemm<T>(false, true, Lq, Lk, D, G, pv + bh * Lk * D, dS, false);
-              for (int64_t i = 0; i < Lq; ++i) {
-                if (drop) {
-                  detail::dropped_softmax_backward_row(P + i * Lk, Pd + i * Lk, dS + i * Lk, Lk,
-                                                       static_cast<T>(sc));
-                  continue;
-                }
-                T* row = dS + i * Lk;
-                const T* prow = P + i * Lk;
-                T dot = 0;
-                for (int64_t j = 0; j < Lk; ++j) dot += row[j] * prow[j];
-                for (int64_t j = 0; j < Lk; ++j) {
-                  row[j] = prow[j] * (row[j] - dot) * static_cast<T>(sc);
-                }
-              }
+              detail::softmax_backward_block(P, Pd, dS, Lq, Lk, drop, static_cast<T>(sc));
               if (dq.defined()) {  // dQ = dS K
                 gemm<T>(false, false, Lq, D, Lk, dS, pk + bh * Lk * D,
                         dq.data<T>() + bh * Lq * D, false);

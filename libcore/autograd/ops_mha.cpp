@@ -3,8 +3,8 @@
 // windows, so the projection output is never permuted or split into copies.
 #include <array>
 #include <cmath>
-#include <limits>
 
+#include "libcore/autograd/attention_softmax.hpp"
 #include "libcore/autograd/dropout_mask.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
@@ -90,30 +90,11 @@ Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_co
         T* S = pp + bh * Lq * Lk;
         gemm_strided<T>(false, true, Lq, Lk, D, pq + b * Lq * wq + h * D, wq,
                         pk + b * Lk * wk + h * D, wk, S, Lk, false);
-        for (int64_t i = 0; i < Lq; ++i) {
-          T* row = S + i * Lk;
-          T m = -std::numeric_limits<T>::infinity();
-          for (int64_t j = 0; j < Lk; ++j) {
-            const bool hidden = (pm && pm[b * Lk + j]) || (causal && j > i);
-            row[j] = hidden ? -std::numeric_limits<T>::infinity() : row[j] * static_cast<T>(sc);
-            m = std::max(m, row[j]);
-          }
-          if (m == -std::numeric_limits<T>::infinity()) {
-            std::fill_n(row, Lk, T(0));
-            continue;
-          }
-          T s = 0;
-          for (int64_t j = 0; j < Lk; ++j) s += (row[j] = std::exp(row[j] - m));
-          const T inv = T(1) / s;
-          for (int64_t j = 0; j < Lk; ++j) row[j] *= inv;
-        }
+        detail::masked_softmax_block(S, Lq, Lk, pm ? pm + b * Lk : nullptr, causal, static_cast<T>(sc));
         T* Pd = S;
         if (drop) {
           Pd = dropped.data<T>() + bh * Lq * Lk;
-          for (int64_t i = 0; i < Lq; ++i) {
-            detail::drop_row(S + i * Lk, Pd + i * Lk, Lk, dropout_seed,
-                             static_cast<uint64_t>((bh * Lq + i) * Lk), threshold, keep_scale);
-          }
+          detail::drop_block(S, Pd, Lq, Lk, dropout_seed, static_cast<uint64_t>(bh * Lq * Lk), threshold, keep_scale);
         }
         gemm_strided<T>(false, false, Lq, D, Lk, Pd, Lk, pv + b * Lk * wv + h * D, wv,
                         po + b * Lq * HD + h * D, HD, false);
@@ -156,18 +137,7 @@ Var multi_head_attention(const Var& q, int64_t q_col, const Var& k, int64_t k_co
           T* dS = ds_all.data<T>() + bh * Lq * Lk;
           gemm_strided<T>(false, true, Lq, Lk, D, G, HD, pv + b * Lk * wv + h * D, wv, dS, Lk,
                           false);  // dP = dO V^T
-          for (int64_t i = 0; i < Lq; ++i) {
-            if (drop) {
-              detail::dropped_softmax_backward_row(P + i * Lk, Pd + i * Lk, dS + i * Lk, Lk,
-                                                   static_cast<T>(sc));
-              continue;
-            }
-            T* row = dS + i * Lk;
-            const T* prow = P + i * Lk;
-            T dot = 0;
-            for (int64_t j = 0; j < Lk; ++j) dot += row[j] * prow[j];
-            for (int64_t j = 0; j < Lk; ++j) row[j] = prow[j] * (row[j] - dot) * static_cast<T>(sc);
-          }
+          detail::softmax_backward_block(P, Pd, dS, Lq, Lk, drop, static_cast<T>(sc));
           if (dq) {  // dQ += dS K
             gemm_strided<T>(false, false, Lq, D, Lk, dS, Lk, pk + b * Lk * wk + h * D, wk,
                             dq + b * Lq * wq + h * D, wq, true);
