@@ -47,6 +47,7 @@ int run_compare(const DeployArgs& a) {
   std::vector<runtime::DeployReport> reports;
   for (const auto& f : a.compare) reports.push_back(runtime::read_report(f));
   std::cout << runtime::format_table(reports) << "\n" << runtime::format_runtime_lines(reports);
+  if (const std::string s = runtime::format_significance(reports); !s.empty()) std::cout << "\n" << s;
   return kExitOk;
 }
 

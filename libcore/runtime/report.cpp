@@ -2,11 +2,13 @@
 #include "libcore/runtime/report.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <map>
 
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
+#include "libcore/sim/significance.hpp"
 
 namespace histpol::runtime {
 namespace {
@@ -218,6 +220,32 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
     out += buf;
   }
   return out;
+}
+
+namespace {
+int successes(const DeployReport& r) {
+  if (static_cast<int>(r.trials.size()) == r.metrics.trials)
+    return static_cast<int>(std::count_if(r.trials.begin(), r.trials.end(), [](const TrialReport& t) { return t.success; }));
+  return static_cast<int>(std::lround(r.metrics.sr * r.metrics.trials));
+}
+}  // namespace
+
+std::string format_significance(const std::vector<DeployReport>& reports) {
+  std::string out;
+  std::map<std::string, const DeployReport*> first;  // per task
+  for (const DeployReport& r : reports) {
+    auto [it, is_first] = first.emplace(r.task, &r);
+    if (is_first) continue;
+    const DeployReport& ref = *it->second;
+    const int a = successes(r), b = successes(ref);
+    const sim::FisherTest t = sim::fisher_exact(a, r.metrics.trials, b, ref.metrics.trials);
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "%s: %s SR %d/%d vs %s %d/%d: p = %.2g\n", r.task.c_str(), (r.label.empty() ? r.policy : r.label).c_str(), a,
+                  r.metrics.trials, (ref.label.empty() ? ref.policy : ref.label).c_str(), b, ref.metrics.trials, t.two_sided);
+    out += buf;
+  }
+  if (out.empty()) return out;
+  return "SR against the first report of each task (Fisher's exact test, two-sided):\n" + out;
 }
 
 }  // namespace histpol::runtime

@@ -63,5 +63,9 @@ DeployReport read_report(const std::filesystem::path& path);
 std::string format_table(const std::vector<DeployReport>& reports);
 // Rates, lag and safety counters, one line per report.
 std::string format_runtime_lines(const std::vector<DeployReport>& reports);
+// Whether SR differs from the first report of the same task by more than chance: one line per
+// later report of that task, with Fisher's exact test (two-sided) on successes out of trials.
+// Empty when no task has two reports.
+std::string format_significance(const std::vector<DeployReport>& reports);
 
 }  // namespace histpol::runtime

@@ -11,6 +11,7 @@ add_library(histpol_sim
   tasks_guess.cpp
   expert.cpp
   metrics.cpp
+  significance.cpp
   env.cpp
   ground_truth.cpp
   record.cpp

@@ -76,5 +76,24 @@ TEST(Report, RuntimeLinesCarryRatesLagAndSafety) {
   EXPECT_NE(line.find("3 clips"), std::string::npos) << line;
 }
 
+TEST(Report, SignificanceComparesEachReportWithTheFirstOfItsTask) {
+  DeployReport act = make("ACT", "add_salt", 0.1, 0.2, {0.1, 0.1}), hist = make("HistACT", "add_salt", 0.8, 0.9, {0.85, 0.8});
+  hist.trials.clear();  // no per-trial records: the count comes from SR x trials
+  act.trials.clear();
+  const std::string s = format_significance({act, hist, make("HistACT", "three_scoop", 0.95, 1.0, {1.0, 1.0, 0.95})});
+  // 16/20 against 2/20: p = 1.66e-05 (significance_test.cpp). three_scoop has one report only.
+  EXPECT_NE(s.find("add_salt: HistACT SR 16/20 vs ACT 2/20: p = 1.7e-05"), std::string::npos) << s;
+  EXPECT_EQ(s.find("three_scoop"), std::string::npos) << s;
+  EXPECT_EQ(format_significance({act}), "");
+  // With per-trial records the successes are counted, not rounded from SR.
+  DeployReport one = make("HistACT", "add_salt", 0.5, 0.97, {0.95, 0.5});
+  one.metrics.trials = 1;
+  one.trials[0].success = true;
+  DeployReport none = one;
+  none.label = "ACT";
+  none.trials[0].success = false;
+  EXPECT_NE(format_significance({none, one}).find("SR 1/1 vs ACT 0/1: p = 1"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace histpol::runtime
