@@ -55,9 +55,10 @@ ExportSummary export_bundle(const ExportOptions& o) {
   const fs::path config_path = o.run / "config.json";
   const nlohmann::json run = parse_json_file(config_path, "pass a run directory made by histpol train");
   if (run.value("format", "") != "histpol-run") throw Error("not a histpol run", ErrorContext{config_path.string(), {}, "format", {}});
-  const fs::path weights = o.run / "model.safetensors";
+  const fs::path weights = o.weights.empty() ? o.run / "model.safetensors" : o.weights;
   if (!fs::exists(weights))
-    throw Error("the run has not finished (no model.safetensors)", ErrorContext{o.run.string(), {}, {}, "finish it with histpol train --resume"});
+    throw Error("the run has not finished (no model.safetensors)",
+                ErrorContext{o.run.string(), {}, {}, "finish it with histpol train --resume, or export its newest checkpoint with --checkpoint"});
   const PolicyConfig config = PolicyConfig::from_json(run.at("policy"), config_path.string());
   const nlohmann::json& ds = run.at("dataset").at("config");
   const fs::path ds_dir = run.at("dataset").at("path").get<std::string>();
@@ -100,7 +101,10 @@ ExportSummary export_bundle(const ExportOptions& o) {
 
   // Load through the architecture first: a bundle is only written from weights that fit it.
   std::unique_ptr<Policy> model = make_policy(config);
-  nn::load_safetensors(*model, weights, true);
+  const safetensors::File weight_file = safetensors::File::read(weights);
+  nn::load_safetensors(*model, weight_file, weights.string(), true);
+  // The steps behind these weights: the run's length, or a checkpoint's step (export --checkpoint).
+  const auto trained = weight_file.metadata().find("steps");
   StagedDirectory staged(o.out);
   nn::save_safetensors(*model, staged.path() / "model.safetensors", {{"format", "histpol-bundle-weights"}, {"policy", config.policy}});
   const std::string bytes = read_file(staged.path() / "model.safetensors");
@@ -124,7 +128,8 @@ ExportSummary export_bundle(const ExportOptions& o) {
       {"demonstrations", {{"episodes", episodes.size()}, {"robot_phase_s_max", demo_robot_s_max}}},
       {"tracker", tracker},
       {"provenance", {{"run", fs::absolute(o.run).string()}, {"dataset", ds_dir.string()}, {"store", store_dir.string()},
-                      {"steps", run.at("train").at("steps")}}},
+                      {"steps", run.at("train").at("steps")},
+                      {"trained_steps", trained != weight_file.metadata().end() ? nlohmann::json(std::stoll(trained->second)) : run.at("train").at("steps")}}},
       {"files", {{"model.safetensors", {{"bytes", bytes.size()}, {"crc32", crc32_of(bytes)}}}}},
   };
   write_file_atomic(staged.path() / "bundle.json", manifest.dump(2) + "\n");

@@ -59,6 +59,7 @@ struct Bundle {
 struct ExportOptions {
   std::filesystem::path run;
   std::filesystem::path out;
+  std::filesystem::path weights;           // empty: RUN/model.safetensors (the finished run's)
   double workspace_margin_m = 0.05;        // the safety box: the demonstrations' TCP range + margin
 };
 

@@ -14,6 +14,7 @@
 #include "libcore/perception/track_stage.hpp"
 #include "libcore/runtime/bundle_policy.hpp"
 #include "tests/trainers/train_fixture.hpp"
+#include "trainers/src/export_checkpoint.hpp"
 #include "trainers/src/train.hpp"
 
 namespace histpol::policy {
@@ -126,6 +127,55 @@ TEST(Export, UnfinishedRunsCannotBeExported) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("not finished"), std::string::npos);
   }
+}
+
+// A checkpoint's weights bundle exactly as the finished run's would: the parameters for HistACT,
+// the EMA for a diffusion policy. Then an unfinished run can be exported from its checkpoint.
+TEST(Export, TheLastCheckpointExportsTheFinishedRunsWeights) {
+  auto tensors_equal = [](const fs::path& a, const fs::path& b) {
+    const auto fa = safetensors::File::read(a), fb = safetensors::File::read(b);
+    if (fa.tensors().size() != fb.tensors().size()) return false;
+    for (const auto& t : fa.tensors())
+      if (t.nbytes != fb.at(t.name).nbytes || std::memcmp(t.data, fb.at(t.name).data, t.nbytes) != 0) return false;
+    return true;
+  };
+  // HistACT: the tiny export's run ends with a checkpoint at its last step.
+  const fs::path act = test::scratch_path("ckpt_act_bundle");
+  const trainers::CheckpointExport a = trainers::export_checkpoint({exported().run, act});
+  EXPECT_EQ(a.step, 12);
+  EXPECT_TRUE(tensors_equal(act / "model.safetensors", exported().bundle / "model.safetensors"));
+  // HistDP: the EMA, not the raw parameters.
+  trainers::TrainOptions o;
+  o.dataset = test::tiny_dataset();
+  o.out = test::scratch_path("ckpt_dp_run");
+  o.progress = false;
+  o.policy = "hist-dp";
+  o.policy_overrides = test::tiny_policy();
+  o.policy_overrides["diffusion_hidden"] = 32;
+  o.policy_overrides["diffusion_inference_steps"] = 4;
+  o.train.steps = 8;
+  o.train.batch_size = 2;
+  trainers::run_training(o);
+  const fs::path finished = test::scratch_path("ckpt_dp_finished"), from_checkpoint = test::scratch_path("ckpt_dp_bundle");
+  export_bundle({o.out, finished});
+  EXPECT_EQ(trainers::export_checkpoint({o.out, from_checkpoint}).step, 8);
+  EXPECT_TRUE(tensors_equal(from_checkpoint / "model.safetensors", finished / "model.safetensors"));
+  // The temporary weights beside the bundle are gone.
+  EXPECT_FALSE(fs::exists(fs::path(from_checkpoint.string() + ".checkpoint-weights.safetensors")));
+  // An unfinished run: its bundle says how far it had trained.
+  o.out = test::scratch_path("ckpt_dp_unfinished");
+  o.train.steps = 20;
+  o.train.checkpoint_every = 5;
+  o.stop_after = 5;
+  trainers::run_training(o);
+  const fs::path partial = test::scratch_path("ckpt_dp_partial");
+  EXPECT_EQ(trainers::export_checkpoint({o.out, partial}).step, 5);
+  const nlohmann::json m = nlohmann::json::parse(read_file(partial / "bundle.json"));
+  EXPECT_EQ(m.at("provenance").at("trained_steps"), 5);
+  EXPECT_EQ(m.at("provenance").at("steps"), 20);
+  EXPECT_NO_THROW(load_bundle(partial));
+  // No checkpoint, no export.
+  EXPECT_THROW(trainers::export_checkpoint({test::scratch_path("ckpt_none"), test::scratch_path("ckpt_none_bundle")}), Error);
 }
 
 }  // namespace

@@ -2,9 +2,11 @@
 #include "trainers/src/checkpoint.hpp"
 
 #include <cstring>
+#include <nlohmann/json.hpp>
 
 #include "formats/safetensors/safetensors.hpp"
 #include "libcore/base/error.hpp"
+#include "libcore/nn/state_dict.hpp"
 
 namespace histpol::trainers {
 namespace fs = std::filesystem;
@@ -90,6 +92,28 @@ CheckpointState read_checkpoint(const fs::path& path, const std::string& expecte
   if (static_cast<int64_t>(s.log.train.size()) != s.step)
     throw Error("checkpoint log disagrees with its step count", in_file(path.string()));
   return s;
+}
+
+int64_t write_checkpoint_weights(const fs::path& path, nn::Module& model, const fs::path& out) {
+  const safetensors::File file = safetensors::File::read(path);
+  const auto& meta = file.metadata();
+  const auto format = meta.find("format");
+  if (format == meta.end() || format->second != "histpol-checkpoint") throw Error("not a histpol checkpoint", in_file(path.string()));
+  nn::FlatParameters flat(model);
+  ag::Tensor& values = flat.values();
+  if (file.find("ema.shadow")) {
+    restore(file, "ema.shadow", values, path);  // the shadow is laid out as the flat parameters
+  } else {
+    for (const auto& e : flat.entries()) {
+      ag::Tensor view = values.flat_view(e.offset, e.shape);
+      restore(file, "model." + e.name, view, path);
+    }
+  }
+  const int64_t step = std::stoll(meta.at("step"));
+  // As train's model.safetensors: the policy part of the resolved config.
+  const std::string policy = nlohmann::json::parse(meta.at("config")).at("policy").dump();
+  nn::save_safetensors(model, out, {{"format", "histpol-model"}, {"config", policy}, {"steps", std::to_string(step)}});
+  return step;
 }
 
 }  // namespace histpol::trainers
