@@ -104,7 +104,14 @@ ExportSummary export_bundle(const ExportOptions& o) {
   const safetensors::File weight_file = safetensors::File::read(weights);
   nn::load_safetensors(*model, weight_file, weights.string(), true);
   // The steps behind these weights: the run's length, or a checkpoint's step (export --checkpoint).
-  const auto trained = weight_file.metadata().find("steps");
+  nlohmann::json trained_steps = run.at("train").at("steps");
+  if (const auto it = weight_file.metadata().find("steps"); it != weight_file.metadata().end()) {
+    try {
+      trained_steps = std::stoll(it->second);
+    } catch (const std::exception&) {
+      throw Error("the weights' 'steps' metadata is not a number: '" + it->second + "'", ErrorContext{weights.string(), {}, "steps", "re-train or re-export the run"});
+    }
+  }
   StagedDirectory staged(o.out);
   nn::save_safetensors(*model, staged.path() / "model.safetensors", {{"format", "histpol-bundle-weights"}, {"policy", config.policy}});
   const std::string bytes = read_file(staged.path() / "model.safetensors");
@@ -129,7 +136,7 @@ ExportSummary export_bundle(const ExportOptions& o) {
       {"tracker", tracker},
       {"provenance", {{"run", fs::absolute(o.run).string()}, {"dataset", ds_dir.string()}, {"store", store_dir.string()},
                       {"steps", run.at("train").at("steps")},
-                      {"trained_steps", trained != weight_file.metadata().end() ? nlohmann::json(std::stoll(trained->second)) : run.at("train").at("steps")}}},
+                      {"trained_steps", trained_steps}}},
       {"files", {{"model.safetensors", {{"bytes", bytes.size()}, {"crc32", crc32_of(bytes)}}}}},
   };
   write_file_atomic(staged.path() / "bundle.json", manifest.dump(2) + "\n");

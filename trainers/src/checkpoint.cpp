@@ -7,6 +7,7 @@
 #include "formats/safetensors/safetensors.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/nn/state_dict.hpp"
+#include "libcore/policy/policy.hpp"
 
 namespace histpol::trainers {
 namespace fs = std::filesystem;
@@ -94,12 +95,20 @@ CheckpointState read_checkpoint(const fs::path& path, const std::string& expecte
   return s;
 }
 
-int64_t write_checkpoint_weights(const fs::path& path, nn::Module& model, const fs::path& out) {
+int64_t write_checkpoint_weights(const fs::path& path, const fs::path& out) {
   const safetensors::File file = safetensors::File::read(path);
   const auto& meta = file.metadata();
-  const auto format = meta.find("format");
-  if (format == meta.end() || format->second != "histpol-checkpoint") throw Error("not a histpol checkpoint", in_file(path.string()));
-  nn::FlatParameters flat(model);
+  const auto format = meta.find("format"), step = meta.find("step"), config = meta.find("config");
+  if (format == meta.end() || format->second != "histpol-checkpoint" || step == meta.end() || config == meta.end())
+    throw Error("not a histpol checkpoint", ErrorContext{path.string(), {}, {}, "pass a run directory made by histpol train"});
+  nlohmann::json policy;
+  try {
+    policy = nlohmann::json::parse(config->second).at("policy");
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(std::string("the checkpoint's config is unreadable: ") + e.what(), ErrorContext{path.string(), {}, "config", {}});
+  }
+  const std::unique_ptr<policy::Policy> model = policy::make_policy(policy::PolicyConfig::from_json(policy, path.string()));
+  nn::FlatParameters flat(*model);
   ag::Tensor& values = flat.values();
   if (file.find("ema.shadow")) {
     restore(file, "ema.shadow", values, path);  // the shadow is laid out as the flat parameters
@@ -109,11 +118,9 @@ int64_t write_checkpoint_weights(const fs::path& path, nn::Module& model, const 
       restore(file, "model." + e.name, view, path);
     }
   }
-  const int64_t step = std::stoll(meta.at("step"));
-  // As train's model.safetensors: the policy part of the resolved config.
-  const std::string policy = nlohmann::json::parse(meta.at("config")).at("policy").dump();
-  nn::save_safetensors(model, out, {{"format", "histpol-model"}, {"config", policy}, {"steps", std::to_string(step)}});
-  return step;
+  // As train's model.safetensors: the policy part of the resolved config, and the steps done.
+  nn::save_safetensors(*model, out, {{"format", "histpol-model"}, {"config", policy.dump()}, {"steps", step->second}});
+  return std::stoll(step->second);
 }
 
 }  // namespace histpol::trainers

@@ -33,10 +33,10 @@ CheckpointState read_checkpoint(const std::filesystem::path& path, const std::st
                                 ag::Tensor& exp_avg, ag::Tensor& exp_avg_sq, ag::Tensor* ema_shadow);
 
 // The weights a finished run would save, taken from a checkpoint instead: the EMA shadow where
-// the run keeps one (the diffusion policies), the parameters otherwise. `model` must be built
-// from the run's policy config; its values are overwritten. Written atomically to `out` in the
-// run's model.safetensors format, so `histpol export --checkpoint` can bundle a run mid-training.
+// the run keeps one (the diffusion policies), the parameters otherwise, in the architecture of
+// the config the checkpoint was made with. Written atomically to `out` in the run's
+// model.safetensors format, so `histpol export --checkpoint` can bundle a run mid-training.
 // Returns the checkpoint's step.
-int64_t write_checkpoint_weights(const std::filesystem::path& checkpoint, nn::Module& model, const std::filesystem::path& out);
+int64_t write_checkpoint_weights(const std::filesystem::path& checkpoint, const std::filesystem::path& out);
 
 }  // namespace histpol::trainers
