@@ -38,7 +38,7 @@ int run_export(ExportArgs& a) {
     std::printf("export %s: %lld parameters (%.2f MB), %zu tracked objects, %.1f Hz -> %s (verified)\n", s.policy.c_str(),
                 static_cast<long long>(s.parameters), s.weight_bytes / 1e6, b.objects.size(), b.control_hz,
                 a.options.out.string().c_str());
-    if (a.checkpoint) std::printf("  from the checkpoint at step %lld (the run has not finished)\n", static_cast<long long>(checkpoint_step));
+    if (a.checkpoint) std::printf("  weights of the checkpoint at step %lld\n", static_cast<long long>(checkpoint_step));
   }
   return kExitOk;
 }

@@ -28,6 +28,15 @@ void restore(const safetensors::File& file, const std::string& name, ag::Tensor&
   std::memcpy(into.raw(), view.data, view.nbytes);
 }
 
+// The "model.<name>" tensors into the flat parameter buffer.
+void restore_parameters(const safetensors::File& file, nn::FlatParameters& params, const fs::path& path) {
+  ag::Tensor& values = params.values();
+  for (const auto& e : params.entries()) {
+    ag::Tensor view = values.flat_view(e.offset, e.shape);
+    restore(file, "model." + e.name, view, path);
+  }
+}
+
 }  // namespace
 
 void write_checkpoint(const fs::path& path, nn::FlatParameters& params, const ag::Tensor& exp_avg, const ag::Tensor& exp_avg_sq,
@@ -75,11 +84,7 @@ CheckpointState read_checkpoint(const fs::path& path, const std::string& expecte
   if (s.config != expected_config)
     throw Error("the run was started with a different config or dataset",
                 ErrorContext{path.string(), {}, "config", "resume with the same flags and config file, or start a new --out"});
-  ag::Tensor& values = params.values();
-  for (const auto& e : params.entries()) {
-    ag::Tensor view = values.flat_view(e.offset, e.shape);
-    restore(file, "model." + e.name, view, path);
-  }
+  restore_parameters(file, params, path);
   restore(file, "optim.exp_avg", exp_avg, path);
   restore(file, "optim.exp_avg_sq", exp_avg_sq, path);
   if (ema_shadow) restore(file, "ema.shadow", *ema_shadow, path);
@@ -109,15 +114,8 @@ int64_t write_checkpoint_weights(const fs::path& path, const fs::path& out) {
   }
   const std::unique_ptr<policy::Policy> model = policy::make_policy(policy::PolicyConfig::from_json(policy, path.string()));
   nn::FlatParameters flat(*model);
-  ag::Tensor& values = flat.values();
-  if (file.find("ema.shadow")) {
-    restore(file, "ema.shadow", values, path);  // the shadow is laid out as the flat parameters
-  } else {
-    for (const auto& e : flat.entries()) {
-      ag::Tensor view = values.flat_view(e.offset, e.shape);
-      restore(file, "model." + e.name, view, path);
-    }
-  }
+  if (file.find("ema.shadow")) restore(file, "ema.shadow", flat.values(), path);  // laid out as the flat parameters
+  else restore_parameters(file, flat, path);
   // As train's model.safetensors: the policy part of the resolved config, and the steps done.
   nn::save_safetensors(*model, out, {{"format", "histpol-model"}, {"config", policy.dump()}, {"steps", step->second}});
   return std::stoll(step->second);
