@@ -13,6 +13,16 @@
 namespace histpol::runtime {
 namespace {
 
+// A report's row in the tables: its label, or the policy name when it has none.
+std::string row_name(const DeployReport& r) { return r.label.empty() ? r.policy : r.label; }
+
+// Successful trials: counted from the per-trial records, or from SR x trials without them.
+int successes(const DeployReport& r) {
+  if (static_cast<int>(r.trials.size()) == r.metrics.trials)
+    return static_cast<int>(std::count_if(r.trials.begin(), r.trials.end(), [](const TrialReport& t) { return t.success; }));
+  return static_cast<int>(std::lround(r.metrics.sr * r.metrics.trials));
+}
+
 constexpr const char* kFormat = "histpol-deploy-report";
 constexpr int kFormatVersion = 1;
 
@@ -150,7 +160,7 @@ std::string format_table(const std::vector<DeployReport>& reports) {
   std::map<std::string, int> decisions;  // per task: the most decision points any report has
   std::map<std::pair<std::string, std::string>, const DeployReport*> cell;
   for (const DeployReport& r : reports) {
-    const std::string row = r.label.empty() ? r.policy : r.label;
+    const std::string row = row_name(r);
     if (std::find(rows.begin(), rows.end(), row) == rows.end()) rows.push_back(row);
     if (std::find(tasks.begin(), tasks.end(), r.task) == tasks.end()) tasks.push_back(r.task);
     decisions[r.task] = std::max(decisions[r.task], static_cast<int>(r.metrics.accumulated_sr.size()));
@@ -212,7 +222,7 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
                   "%s on %s (%d trials, %s tracking): policy %.1f Hz, tracker %.1f Hz, runtime %.1f Hz; lag %.2f frames mean, "
                   "%lld max (%s); safety: %lld clips, %lld/%lld/%lld translation/rotation/gripper limits, %lld NaN holds, "
                   "%lld watchdog holds\n",
-                  (r.label.empty() ? r.policy : r.label).c_str(), r.task.c_str(), r.metrics.trials, r.tracking.c_str(),
+                  row_name(r).c_str(), r.task.c_str(), r.metrics.trials, r.tracking.c_str(),
                   r.policy_hz, r.tracker_hz, r.runtime_hz, r.lag_mean, static_cast<long long>(r.lag_max), r.lag_fill.c_str(),
                   static_cast<long long>(s.workspace_clips), static_cast<long long>(s.translation_limits),
                   static_cast<long long>(s.rotation_limits), static_cast<long long>(s.gripper_limits),
@@ -221,14 +231,6 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
   }
   return out;
 }
-
-namespace {
-int successes(const DeployReport& r) {
-  if (static_cast<int>(r.trials.size()) == r.metrics.trials)
-    return static_cast<int>(std::count_if(r.trials.begin(), r.trials.end(), [](const TrialReport& t) { return t.success; }));
-  return static_cast<int>(std::lround(r.metrics.sr * r.metrics.trials));
-}
-}  // namespace
 
 std::string format_significance(const std::vector<DeployReport>& reports) {
   std::string out;
@@ -240,8 +242,8 @@ std::string format_significance(const std::vector<DeployReport>& reports) {
     const int a = successes(r), b = successes(ref);
     const sim::FisherTest t = sim::fisher_exact(a, r.metrics.trials, b, ref.metrics.trials);
     char buf[512];
-    std::snprintf(buf, sizeof buf, "%s: %s SR %d/%d vs %s %d/%d: p = %.2g\n", r.task.c_str(), (r.label.empty() ? r.policy : r.label).c_str(), a,
-                  r.metrics.trials, (ref.label.empty() ? ref.policy : ref.label).c_str(), b, ref.metrics.trials, t.two_sided);
+    std::snprintf(buf, sizeof buf, "%s: %s SR %d/%d vs %s %d/%d: p = %.2g\n", r.task.c_str(), row_name(r).c_str(), a,
+                  r.metrics.trials, row_name(ref).c_str(), b, ref.metrics.trials, t.two_sided);
     out += buf;
   }
   if (out.empty()) return out;
