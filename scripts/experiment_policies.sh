@@ -9,7 +9,8 @@
 #   Result 2: asynchronous tracking with and without random-drop augmentation (paper Table III),
 #             also with LATENCY more frames of lag, truncated or held (track.lag_fill).
 # Usage: bash scripts/experiment_policies.sh [OUT]
-#   env: TASKS, DEMOS (50), STEPS (8000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 4),
+#   env: TASKS, DEMOS (50), STEPS (8000), DIFFUSION_STEPS (the diffusion policies' steps, default
+#        STEPS; they need more: docs/results.md trains HistDP and DP for 20000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 4),
 #        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
 #        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
@@ -27,6 +28,7 @@ out=${1:-out/experiment}
 tasks=${TASKS:-"add_salt three_scoop swap_hard guess_hard"}
 demos=${DEMOS:-50}
 steps=${STEPS:-8000}
+diffusion_steps=${DIFFUSION_STEPS:-$steps}
 trials=${TRIALS:-20}
 lr=${LR:-5e-4}
 shift_px=${SHIFT:-4}
@@ -77,7 +79,8 @@ for task in $tasks; do
   fi
   printf '{"train": {"lr": %s, "batch_size": %s}}\n' "$lr" "$batch" > "$d/train_config_cloud.json"
   train() {  # name, dataset, config, extra flags...
-    local name=$1 ds=$2 config=$3; shift 3
+    local name=$1 ds=$2 config=$3 steps=$steps; shift 3
+    case $name in *dp|*rise*) steps=$diffusion_steps ;; esac
     if [ ! -f "$d/bundle_$name/bundle.json" ]; then
       if [ -f "$d/run_$name/checkpoint.safetensors" ]; then resume=--resume; else resume=; fi
       /usr/bin/time -o "$d/time_$name.txt" -f "$name train wall %e s" "$histpol" train "$d/$ds" --out "$d/run_$name" \

@@ -4,23 +4,15 @@
 #include <cmath>
 #include <limits>
 
+#include "libcore/autograd/axis.hpp"
 #include "libcore/autograd/ops.hpp"
 #include "libcore/autograd/parallel.hpp"
 
 namespace histpol::ag {
 namespace {
 
-struct Axis {
-  int64_t outer = 1, n = 1, inner = 1;
-};
-
-Axis split_axis(const Shape& s, int64_t dim) {
-  Axis a;
-  for (int64_t i = 0; i < dim; ++i) a.outer *= s[i];
-  a.n = s[dim];
-  for (size_t i = dim + 1; i < s.size(); ++i) a.inner *= s[i];
-  return a;
-}
+using detail::Axis;
+using detail::split_axis;
 
 Shape reduced_shape(const Shape& s, int64_t dim, bool keepdim) {
   Shape out = s;

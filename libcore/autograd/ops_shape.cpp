@@ -5,10 +5,14 @@
 #include <numeric>
 
 #include "libcore/autograd/broadcast.hpp"
+#include "libcore/autograd/axis.hpp"
 #include "libcore/autograd/ops.hpp"
 
 namespace histpol::ag {
 namespace {
+
+using detail::Axis;
+using detail::split_axis;
 
 Shape contiguous_strides(const Shape& s) {
   Shape st(s.size(), 1);
@@ -44,17 +48,6 @@ Tensor gather_strided(const Tensor& src, const Shape& shape, const Shape& stride
     walk.template operator()<uint8_t>();
   }
   return out;
-}
-
-struct Axis {
-  int64_t outer = 1, n = 1, inner = 1;
-};
-Axis split_axis(const Shape& s, int64_t dim) {
-  Axis a;
-  for (int64_t i = 0; i < dim; ++i) a.outer *= s[i];
-  a.n = s[dim];
-  for (size_t i = dim + 1; i < s.size(); ++i) a.inner *= s[i];
-  return a;
 }
 
 }  // namespace
