@@ -10,7 +10,8 @@
 #             also with LATENCY more frames of lag, truncated or held (track.lag_fill).
 # Usage: bash scripts/experiment_policies.sh [OUT]
 #   env: TASKS, DEMOS (50), STEPS (8000), DIFFUSION_STEPS (the diffusion policies' steps, default
-#        STEPS; they need more: docs/results.md trains HistDP and DP for 20000), TRIALS (20), LR (5e-4), SHIFT (image_shift_px, 4),
+#        STEPS; they need more: docs/results.md trains HistDP and DP for 20000), TRIALS (20),
+#        LR (5e-4), SHIFT (image_shift_px, 4),
 #        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
 #        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES

@@ -4,8 +4,8 @@
 #include <cstring>
 #include <numeric>
 
-#include "libcore/autograd/broadcast.hpp"
 #include "libcore/autograd/axis.hpp"
+#include "libcore/autograd/broadcast.hpp"
 #include "libcore/autograd/ops.hpp"
 
 namespace histpol::ag {
