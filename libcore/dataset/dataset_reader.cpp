@@ -75,7 +75,11 @@ Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, co
   int drop = aug.fixed_drop;
   std::optional<Eigen::Matrix4d> T_aug;
   if (split == Split::kTrain) {
-    if (aug.random_drop && aug.fixed_drop == 0) drop = std::uniform_int_distribution<int>(0, drop_max_)(rng);
+    if (aug.random_drop && aug.fixed_drop == 0) {
+      // At probability 1 no extra number is drawn, so the default stream is that of before.
+      const bool drops = aug.drop_probability >= 1.0 || std::uniform_real_distribution<double>(0, 1)(rng) < aug.drop_probability;
+      if (drops) drop = std::uniform_int_distribution<int>(0, drop_max_)(rng);
+    }
     if (aug.se3) {
       std::uniform_real_distribution<double> u(-1, 1);
       const Eigen::Vector3d center = (norm_.trans_min + norm_.trans_max) / 2;

@@ -135,6 +135,7 @@ TEST(Train, ConfigFileErrorsNameTheKey) {
   EXPECT_NE(message(R"({"optimizer": {}})").find("optimizer"), std::string::npos);
   EXPECT_NE(message(R"({"policy": {"policy": "act"}})").find("--policy"), std::string::npos);
   EXPECT_NE(message(R"({"train": {"lr": -1}})").find("lr"), std::string::npos);
+  EXPECT_NE(message(R"({"train": {"drop_probability": 1.5}})").find("drop_probability"), std::string::npos);
   EXPECT_NE(message("{not json").find("invalid JSON"), std::string::npos);
 }
 

@@ -39,6 +39,7 @@ nlohmann::json TrainConfig::to_json() const {
           {"seed", seed},
           {"threads", threads},
           {"random_drop", random_drop},
+          {"drop_probability", drop_probability},
           {"se3_augment", se3_augment},
           {"se3_max_shift_m", se3_max_shift_m},
           {"se3_max_yaw_deg", se3_max_yaw_deg},
@@ -72,6 +73,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   get("seed", c.seed);
   get("threads", c.threads);
   get("random_drop", c.random_drop);
+  get("drop_probability", c.drop_probability);
   get("se3_augment", c.se3_augment);
   get("se3_max_shift_m", c.se3_max_shift_m);
   get("se3_max_yaw_deg", c.se3_max_yaw_deg);
@@ -88,6 +90,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   if (c.warmup_steps < 0) fail("warmup_steps", "must be >= 0");
   if (c.val_every < 1 || c.checkpoint_every < 1) fail("checkpoint_every", "and val_every must be >= 1");
   if (c.threads < 1) fail("threads", "must be >= 1");
+  if (!(c.drop_probability >= 0 && c.drop_probability <= 1)) fail("drop_probability", "must be in 0..1");
   if (c.ema_decay < 0 || c.ema_decay >= 1) fail("ema_decay", "must be in [0, 1)");
   return c;
 }
@@ -174,6 +177,7 @@ std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const T
   std::mt19937_64 rng(step_seed(c.seed, step, 1));
   dataset::AugmentOptions aug;
   aug.random_drop = c.random_drop;
+  aug.drop_probability = c.drop_probability;
   aug.se3 = c.se3_augment;
   aug.max_shift_m = c.se3_max_shift_m;
   aug.max_yaw_rad = c.se3_max_yaw_deg * M_PI / 180.0;

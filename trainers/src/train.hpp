@@ -36,6 +36,7 @@ struct TrainConfig {
   uint64_t seed = 233;
   int threads = 2;
   bool random_drop = true;             // the paper's async-lag augmentation (Sec. III-D)
+  double drop_probability = 1.0;       // fraction of training samples that draw a drop
   // Rotation about z and an xy shift of everything in the base frame (cloud, tracks, TCP poses).
   // An image cannot move with them, so image policies learn to take positions from the tracks.
   bool se3_augment = false;

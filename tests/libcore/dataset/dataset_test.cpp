@@ -174,6 +174,24 @@ TEST(Dataset, TrainingSamplesDrawDropsValidationNever) {
   EXPECT_THROW(ds.sample(Split::kVal, 1000, rng), Error);
 }
 
+TEST(Dataset, DropProbabilityIsTheShareOfSamplesThatDrop) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  AugmentOptions aug;
+  aug.drop_probability = 0.0;
+  std::mt19937_64 rng(3);
+  for (int i = 0; i < 100; ++i) ASSERT_EQ(ds.sample(Split::kTrain, 15, rng, aug).drop, 0);
+  // At 0.5 a sample keeps every frame with probability 0.5 + 0.5 / 6 (a drop of 0 is one of
+  // six values in U{0..5}): 7/12 of 2,000 samples, give or take 5 standard deviations (55).
+  aug.drop_probability = 0.5;
+  int kept = 0;
+  for (int i = 0; i < 2000; ++i) kept += ds.sample(Split::kTrain, 15, rng, aug).drop == 0;
+  EXPECT_NEAR(kept, 2000.0 * 7 / 12, 5 * std::sqrt(2000.0 * 7 / 12 * 5 / 12));
+  // Probability 1 draws exactly what the default does, so old runs replay bit-identically.
+  aug.drop_probability = 1.0;
+  std::mt19937_64 a(9), b(9);
+  for (int i = 0; i < 50; ++i) ASSERT_EQ(ds.sample(Split::kTrain, 15, a, aug).drop, ds.sample(Split::kTrain, 15, b).drop);
+}
+
 TEST(Dataset, FitWorkspaceNormalisesOverTheDemonstrationsRange) {
   const Built& b = built();
   DatasetOptions d = fixture_dataset_options(b.dir, "ds_fit");
