@@ -2,10 +2,9 @@
 #include "libcore/runtime/oracle_tracks.hpp"
 
 #include <chrono>
-#include <cmath>
-#include <limits>
 
 #include "libcore/base/error.hpp"
+#include "libcore/sim/surface_point.hpp"
 
 namespace histpol::runtime {
 
@@ -21,19 +20,13 @@ void OracleTracks::start(sim::SimEnv& env, const std::vector<perception::TrackQu
     if (object < 0) throw Error("no object '" + q.name + "' in the scene", ErrorContext{"", 0, "objects", {}});
     if (static_cast<int>(q.query_px.size()) != points_per_object_)
       throw Error("every object needs the same number of query points", ErrorContext{"", 0, "objects", {}});
+    std::vector<cv::Point> mask_pixels;
+    cv::findNonZero(q.mask, mask_pixels);
     for (const cv::Point& px : q.query_px) {
-      auto hit = env.locate_pixel(px.x, px.y);
-      if (!hit || hit->first != object) {
-        std::vector<cv::Point> pixels;
-        cv::findNonZero(q.mask, pixels);
-        double best = std::numeric_limits<double>::max();
-        for (const cv::Point& p : pixels) {
-          const double d = std::hypot(p.x - px.x, p.y - px.y);
-          if (d >= best) continue;
-          if (auto h = env.locate_pixel(p.x, p.y); h && h->first == object) best = d, hit = h;
-        }
-      }
-      if (!hit || hit->first != object)
+      bool relocated = false;
+      const auto hit = sim::surface_point_near([&](int u, int v) { return env.locate_pixel(u, v); }, object, px.x, px.y,
+                                               mask_pixels, relocated);
+      if (!hit)
         throw Error("object '" + q.name + "' has no visible surface under its mask", ErrorContext{"", 0, "objects", {}});
       points_.push_back(*hit);
     }

@@ -1,8 +1,6 @@
 // Ground-truth trajectories of a track file's query points.
 #include "libcore/trackeval/oracle_tracks.hpp"
 
-#include <cmath>
-#include <limits>
 #include <opencv2/core.hpp>
 
 #include "formats/store/store.hpp"
@@ -10,33 +8,22 @@
 #include "libcore/perception/track_file.hpp"
 #include "libcore/perception/track_stage.hpp"
 #include "libcore/sim/ground_truth.hpp"
+#include "libcore/sim/surface_point.hpp"
 
 namespace histpol::trackeval {
 namespace fs = std::filesystem;
 
 namespace {
 
-// The object-frame point under a query pixel. A pixel that falls just off its object (masks are
-// sampled from the noisy first frame) moves to the object's nearest pixel, so every track
-// follows the object it was asked to follow.
+// The object-frame point under a query pixel, or under the object's nearest pixel.
 std::pair<int, sim::Vec3> identify(sim::GroundTruthEpisode& gt, int object, double u, double v, bool& relocated,
                                    const std::string& where) {
-  const int ui = static_cast<int>(std::lround(u)), vi = static_cast<int>(std::lround(v));
-  if (auto hit = gt.locate_pixel(0, ui, vi); hit && hit->first == object) return *hit;
-  cv::Mat ids = gt.render(0).ids;
   std::vector<cv::Point> pixels;
-  cv::findNonZero(ids == (object + 1), pixels);
-  double best = std::numeric_limits<double>::max();
-  cv::Point nearest(-1, -1);
-  for (const cv::Point& p : pixels) {
-    const double d = std::hypot(p.x - u, p.y - v);
-    if (d < best) best = d, nearest = p;
-  }
-  auto hit = nearest.x >= 0 ? gt.locate_pixel(0, nearest.x, nearest.y) : std::nullopt;
-  if (!hit || hit->first != object)
+  cv::findNonZero(gt.render(0).ids == (object + 1), pixels);
+  const auto hit = sim::surface_point_near([&](int x, int y) { return gt.locate_pixel(0, x, y); }, object, u, v, pixels, relocated);
+  if (!hit)
     throw Error("object '" + gt.object(object).name + "' is not visible on the first frame, so it has no oracle track",
                 ErrorContext{where, 0, "objects", "track only objects visible on the first frame"});
-  relocated = true;
   return *hit;
 }
 
