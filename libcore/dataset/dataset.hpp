@@ -82,8 +82,8 @@ struct Sample {
 
 struct AugmentOptions {
   bool random_drop = true;
-  // The fraction of training samples that draw a drop at all; the rest keep every frame. Below 1
-  // a policy still sees fresh tracks (and the history's length as its clock) in most samples.
+  // The fraction of training samples that draw a drop at all; the rest keep every frame, so the
+  // policy also sees fresh tracks (and the history's length as its clock) in those.
   double drop_probability = 1.0;
   // > 0: every sample, of either split, drops exactly this many newest track frames instead of
   // a random number (a tracker running this far behind; `histpol evaluate --lag`).
