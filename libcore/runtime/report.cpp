@@ -2,6 +2,7 @@
 #include "libcore/runtime/report.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -48,7 +49,13 @@ nlohmann::json trial_json(const TrialReport& t) {
   for (const auto& r : t.decisions)
     d.push_back({{"decision", "D" + std::to_string(r.index)}, {"index", r.index}, {"choice", r.choice}, {"correct", r.correct},
                  {"frame", r.frame}});
-  return {{"seed", t.seed}, {"success", t.success}, {"num_decisions", t.num_decisions}, {"decisions", d},
+  nlohmann::json g = nlohmann::json::array();
+  for (const auto& a : t.grasp_attempts) {
+    const sim::Vec3 mm = 1000.0 * a.offset_tcp_m;
+    g.push_back({{"frame", a.frame}, {"object", a.object}, {"object_name", a.object_name},
+                 {"offset_tcp_mm", {mm.x(), mm.y(), mm.z()}}, {"yaw_error_deg", a.yaw_error_deg}, {"grasped", a.grasped}});
+  }
+  return {{"seed", t.seed}, {"success", t.success}, {"num_decisions", t.num_decisions}, {"decisions", d}, {"grasp_attempts", g},
           {"frames", t.frames}, {"preload_frames", t.preload_frames}, {"queries", t.queries}, {"lag_mean", t.lag_mean},
           {"lag_max", t.lag_max}, {"safety", t.safety.to_json()}};
 }
@@ -61,6 +68,18 @@ TrialReport trial_from(const nlohmann::json& j) {
   for (const auto& d : j.at("decisions"))
     t.decisions.push_back({d.at("index").get<int>(), d.at("choice").get<std::string>(), d.at("correct").get<bool>(),
                            d.at("frame").get<int>()});
+  if (j.contains("grasp_attempts"))  // absent in reports written before it existed
+    for (const auto& g : j.at("grasp_attempts")) {
+      sim::GraspAttempt a;
+      a.frame = g.at("frame");
+      a.object = g.at("object");
+      a.object_name = g.at("object_name");
+      const auto mm = g.at("offset_tcp_mm").get<std::array<double, 3>>();
+      a.offset_tcp_m = sim::Vec3(mm[0], mm[1], mm[2]) / 1000.0;
+      a.yaw_error_deg = g.at("yaw_error_deg");
+      a.grasped = g.at("grasped");
+      t.grasp_attempts.push_back(a);
+    }
   t.frames = j.at("frames");
   t.preload_frames = j.at("preload_frames");
   t.queries = j.at("queries");
@@ -68,6 +87,14 @@ TrialReport trial_from(const nlohmann::json& j) {
   t.lag_max = j.at("lag_max");
   t.safety = SafetyCounters::from_json(j.at("safety"));
   return t;
+}
+
+// Written for readers of the JSON; read_report recomputes it from the trials.
+nlohmann::json grasps_json(const sim::GraspSummary& g) {
+  const sim::Vec3& m = g.miss_mean_offset_mm;
+  return {{"attempts", g.attempts}, {"grasped", g.grasped}, {"trials_without_attempt", g.trials_without_attempt},
+          {"misses", g.misses}, {"miss_median_mm", g.miss_median_mm}, {"miss_mean_offset_tcp_mm", {m.x(), m.y(), m.z()}},
+          {"misses_outside", {{"x", g.misses_out_x}, {"y", g.misses_out_y}, {"z", g.misses_out_z}, {"yaw", g.misses_out_yaw}}}};
 }
 
 std::string percent(double x) {
@@ -87,6 +114,12 @@ std::string pad_right(const std::string& s, size_t width) { return s.size() >= w
 
 }  // namespace
 
+sim::GraspSummary DeployReport::grasps() const {
+  std::vector<std::vector<sim::GraspAttempt>> per_trial;
+  for (const auto& t : trials) per_trial.push_back(t.grasp_attempts);
+  return sim::summarize_grasps(per_trial);
+}
+
 nlohmann::json DeployReport::to_json() const {
   nlohmann::json trials_json = nlohmann::json::array();
   for (const auto& t : trials) trials_json.push_back(trial_json(t));
@@ -97,7 +130,8 @@ nlohmann::json DeployReport::to_json() const {
           {"max_episode_s", max_episode_s}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
-          {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"elapsed_s", elapsed_s}, {"trials", trials_json}};
+          {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"grasps", grasps_json(grasps())},
+          {"elapsed_s", elapsed_s}, {"trials", trials_json}};
 }
 
 DeployReport DeployReport::from_json(const nlohmann::json& j) {
@@ -134,6 +168,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.missing_frames = j.at("missing_frames");
     r.safety = SafetyCounters::from_json(j.at("safety"));
     r.elapsed_s = j.at("elapsed_s");
+    r.grasps_recorded = j.contains("grasps");
     for (const auto& t : j.at("trials")) r.trials.push_back(trial_from(t));
     return r;
   } catch (const nlohmann::json::exception& e) {
@@ -227,6 +262,15 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
                   static_cast<long long>(s.workspace_clips), static_cast<long long>(s.translation_limits),
                   static_cast<long long>(s.rotation_limits), static_cast<long long>(s.gripper_limits),
                   static_cast<long long>(s.nan_holds), static_cast<long long>(s.watchdog_holds));
+    out += buf;
+    const sim::GraspSummary g = r.grasps();
+    if (!r.grasps_recorded) continue;
+    std::snprintf(buf, sizeof buf,
+                  "  grasps: %d of %d closings took an object, %d trials never closed; %d misses: grasp point %.0f mm away "
+                  "(median), mean offset in the TCP frame (%.0f, %.0f, %.0f) mm; outside x/y/z/yaw: %d/%d/%d/%d\n",
+                  g.grasped, g.attempts, g.trials_without_attempt, g.misses, g.miss_median_mm, g.miss_mean_offset_mm.x(),
+                  g.miss_mean_offset_mm.y(), g.miss_mean_offset_mm.z(), g.misses_out_x, g.misses_out_y, g.misses_out_z,
+                  g.misses_out_yaw);
     out += buf;
   }
   return out;

@@ -20,6 +20,7 @@ struct TrialReport {
   bool success = false;
   int num_decisions = 0;
   std::vector<sim::DecisionRecord> decisions;
+  std::vector<sim::GraspAttempt> grasp_attempts;  // empty in reports written before they were recorded
   int frames = 0, preload_frames = 0;
   int64_t queries = 0;
   double lag_mean = 0;
@@ -51,6 +52,9 @@ struct DeployReport {
   SafetyCounters safety;
   double elapsed_s = 0;
 
+  bool grasps_recorded = true;       // false for reports written before grasp attempts were
+  sim::GraspSummary grasps() const;  // over the trials' grasp attempts
+
   nlohmann::json to_json() const;
   static DeployReport from_json(const nlohmann::json& j);  // throws histpol::Error on a bad report
 };
@@ -61,7 +65,7 @@ DeployReport read_report(const std::filesystem::path& path);
 // One row per report label, one column group per task (in order of first appearance):
 // SR, DA, AL and the accumulated SR at D1..Dn. Cells a policy has no report for show "-".
 std::string format_table(const std::vector<DeployReport>& reports);
-// Rates, lag and safety counters, one line per report.
+// Rates, lag and safety counters, one line per report, then how the report's grasps missed.
 std::string format_runtime_lines(const std::vector<DeployReport>& reports);
 // Whether SR differs from the first report of the same task by more than chance: one line per
 // later report of that task, with Fisher's exact test (two-sided) on successes out of trials.

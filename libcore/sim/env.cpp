@@ -2,6 +2,7 @@
 #include "libcore/sim/env.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "libcore/sim/motion.hpp"
 
@@ -47,6 +48,8 @@ void SimEnv::reset(uint64_t seed) {
   frame_ = robot_steps_ = idle_steps_ = 0;
   done_ = false;
   last_events_.clear();
+  grasp_attempts_.clear();
+  closing_.reset();
   cache_frame_ = -1;
 }
 
@@ -70,9 +73,11 @@ void SimEnv::step(const Action& action) {
   const double dt = 1.0 / opts_.control_hz;
   const Pose before = world_.robot.tcp;
   const double width_before = world_.robot.width_m;
+  const int held_before = world_.robot.held;
   const HandCommand hidden{world_.hand.pose, false, -1, false};
   last_events_ = world_.step(action, &hidden, dt, frame_);
   dispatch(last_events_);
+  observe_closing(width_before, held_before, frame_);
   ++robot_steps_;
   const bool moved = (world_.robot.tcp.translation() - before.translation()).norm() > 5e-4 ||
                      rotation_angle(world_.robot.tcp, before) > 2e-3 ||
@@ -91,7 +96,56 @@ void SimEnv::dispatch(const std::vector<Event>& events) {
     if (!e.by_hand) task_->on_event(e, world_);
 }
 
+void SimEnv::observe_closing(double width_before, int held_before, int frame) {
+  int grasped = -1;
+  for (const Event& e : last_events_)
+    if (e.type == EventType::Grasp && !e.by_hand) grasped = e.object;
+  const bool closing = held_before < 0 && (grasped >= 0 || world_.robot.width_m < width_before - 1e-6);
+  if (!closing) {
+    end_closing();
+    return;
+  }
+  if (!closing_) {
+    closing_ = GraspAttempt{};
+    closing_->frame = frame;
+    closing_nearest_m_ = std::numeric_limits<double>::infinity();
+  }
+  closing_min_width_m_ = world_.robot.width_m;
+  const Pose tcp_inv = world_.robot.tcp.inverse();
+  auto measure = [&](int i) {
+    const ObjectState& o = world_.object(i);
+    closing_->object = i;
+    closing_->object_name = o.spec.name;
+    closing_->offset_tcp_m = tcp_inv * (world_.pose(i) * o.shape.grasp_local);
+    closing_->yaw_error_deg = o.shape.grasp_any_yaw ? 0.0 : finger_yaw_error_deg(world_.robot.tcp, world_.pose(i));
+  };
+  if (grasped >= 0) {
+    measure(grasped);
+    closing_->grasped = true;
+    end_closing();
+    return;
+  }
+  for (int i = 0; i < world_.num_objects(); ++i) {
+    const ObjectState& o = world_.object(i);
+    if (!o.shape.graspable || !o.visible || world_.held_by_gripper(i)) continue;
+    const double d = (tcp_inv * (world_.pose(i) * o.shape.grasp_local)).norm();
+    if (d < closing_nearest_m_) {
+      closing_nearest_m_ = d;
+      measure(i);
+    }
+  }
+}
+
+void SimEnv::end_closing() {
+  // A closing that never narrowed past the object's width was pre-shaping the hand, not a grasp.
+  if (closing_ && (closing_->grasped ||
+                   (closing_->object >= 0 && closing_min_width_m_ < world_.object(closing_->object).shape.grasp_width)))
+    grasp_attempts_.push_back(*closing_);
+  closing_.reset();
+}
+
 void SimEnv::finish(int frame) {
+  end_closing();
   Event stop;
   stop.type = EventType::Stop;
   stop.frame = frame;
@@ -101,7 +155,7 @@ void SimEnv::finish(int frame) {
 }
 
 TrialResult SimEnv::result() const {
-  return {task_->num_decisions(), task_->decisions(), task_->success(world_)};
+  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_};
 }
 
 CameraModel SimEnv::wrist_camera_now() const {

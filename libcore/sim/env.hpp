@@ -75,7 +75,7 @@ class SimEnv {
   std::vector<int> relevant_objects() const { return task_->relevant_objects(world_); }
   const std::vector<DecisionRecord>& decisions() const { return task_->decisions(); }
   bool success() const { return task_->success(world_); }
-  TrialResult result() const;
+  TrialResult result() const;  // with the grasp attempts of closings that have ended
   const std::vector<Event>& last_events() const { return last_events_; }
 
   const World& world() const { return world_; }
@@ -103,6 +103,9 @@ class SimEnv {
  private:
   void dispatch(const std::vector<Event>& events);
   void finish(int frame);
+  // Grasp-attempt bookkeeping after a robot step that started with this gap and held object.
+  void observe_closing(double width_before, int held_before, int frame);
+  void end_closing();
   // Frame buffers reused across observe() calls unless a caller still holds them.
   struct Slot {
     RenderBuffers exact;
@@ -122,6 +125,9 @@ class SimEnv {
   bool done_ = false;
   uint64_t seed_ = 0;
   std::vector<Event> last_events_;
+  std::vector<GraspAttempt> grasp_attempts_;
+  std::optional<GraspAttempt> closing_;  // the closing in progress
+  double closing_nearest_m_ = 0, closing_min_width_m_ = 0;
   std::vector<Slot> slots_;
   int cache_frame_ = -1;  // frame whose global render is in slots_[0]
 };

@@ -3,6 +3,7 @@
 #include "libcore/sim/metrics.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace histpol::sim {
 
@@ -32,6 +33,38 @@ Metrics compute_metrics(const std::vector<TrialResult>& trials) {
   m.al = static_cast<double>(leading_total) / m.trials;
   for (int k = 0; k < n_max; ++k) m.accumulated_sr.push_back(static_cast<double>(passed[k]) / m.trials);
   return m;
+}
+
+GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& attempts_per_trial) {
+  GraspSummary g;
+  std::vector<double> miss_mm;
+  for (const auto& trial : attempts_per_trial) {
+    if (trial.empty()) ++g.trials_without_attempt;
+    for (const GraspAttempt& a : trial) {
+      ++g.attempts;
+      if (a.grasped) {
+        ++g.grasped;
+        continue;
+      }
+      if (a.object < 0) continue;
+      const Vec3& p = a.offset_tcp_m;
+      miss_mm.push_back(1000.0 * p.norm());
+      g.miss_mean_offset_mm += 1000.0 * p;
+      if (std::abs(p.x()) > GraspBox::kHalfX) ++g.misses_out_x;
+      if (std::abs(p.y()) > GraspBox::kHalfY) ++g.misses_out_y;
+      if (p.z() < GraspBox::kZMin || p.z() > GraspBox::kZMax) ++g.misses_out_z;
+      if (a.yaw_error_deg > kGraspMaxYawErrorDeg) ++g.misses_out_yaw;
+    }
+  }
+  g.misses = static_cast<int>(miss_mm.size());
+  if (g.misses > 0) {
+    g.miss_mean_offset_mm /= g.misses;
+    const auto mid = miss_mm.begin() + g.misses / 2;
+    std::nth_element(miss_mm.begin(), mid, miss_mm.end());
+    g.miss_median_mm = *mid;
+    if (g.misses % 2 == 0) g.miss_median_mm = (g.miss_median_mm + *std::max_element(miss_mm.begin(), mid)) / 2;
+  }
+  return g;
 }
 
 double chance_decision_accuracy(const std::vector<int>& options) {

@@ -3,17 +3,44 @@
 // the accumulated SR per decision point.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include "libcore/sim/task.hpp"
 
 namespace histpol::sim {
 
+// One closing of the empty gripper (frames in a row whose finger gap shrinks) that took an object
+// or narrowed past the width of the graspable object that came nearest during it (narrower
+// closings pre-shape the hand). Where that object's grasp point was in the TCP frame (the frame
+// of GraspBox), at the frame of the closing where it was nearest, or where it attached.
+// A diagnostic of execution, not a metric of the paper (docs/metrics.md, "Grasp attempts").
+struct GraspAttempt {
+  int frame = 0;                     // robot frame the closing started
+  int object = -1;                   // the nearest graspable object (-1: there was none)
+  std::string object_name;
+  Vec3 offset_tcp_m = Vec3::Zero();  // its grasp point in the TCP frame
+  double yaw_error_deg = 0;          // fingers against its axis (0 for round grasps)
+  bool grasped = false;
+};
+
 struct TrialResult {
   int num_decisions = 0;                 // n of D1..Dn for the task
   std::vector<DecisionRecord> decisions;  // in order; scoring stops at the first wrong one
   bool success = false;
+  std::vector<GraspAttempt> grasp_attempts;
 };
+
+// Grasp attempts over trials: how many closed on something, and how the misses missed.
+struct GraspSummary {
+  int attempts = 0, grasped = 0;
+  int trials_without_attempt = 0;
+  int misses = 0;                              // attempts that took nothing (with an object in the world)
+  double miss_median_mm = 0;                   // median distance of a miss's grasp point from the TCP
+  Vec3 miss_mean_offset_mm = Vec3::Zero();     // mean grasp-point offset of the misses (TCP frame): a bias
+  int misses_out_x = 0, misses_out_y = 0, misses_out_z = 0, misses_out_yaw = 0;  // bound each missed
+};
+GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& attempts_per_trial);
 
 struct Metrics {
   int trials = 0;

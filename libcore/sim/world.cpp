@@ -110,6 +110,14 @@ Shape shape_of(const ObjectSpec& s) {
   return sh;
 }
 
+double finger_alignment(const Pose& tcp, const Pose& T_base_obj) {
+  return std::abs(tcp.linear().col(1).dot(T_base_obj.linear().col(1)));
+}
+
+double finger_yaw_error_deg(const Pose& tcp, const Pose& T_base_obj) {
+  return std::acos(std::min(1.0, finger_alignment(tcp, T_base_obj))) * 180.0 / M_PI;
+}
+
 Pose ready_tcp_pose() { return make_pose(Vec3(0.5, 0, 0.17), top_down(0.0)); }
 
 Mat3 top_down(double yaw) { return rot_z(yaw) * rot_y(M_PI); }
@@ -237,13 +245,9 @@ void World::step_robot(const Action& action, double dt, int frame, std::vector<E
       const ObjectState& o = objects_[i];
       if (!o.shape.graspable || !o.visible || held_by_gripper(i)) continue;
       const Vec3 p = tcp_inv * (pose(i) * o.shape.grasp_local);
-      if (std::abs(p.x()) > 0.02 || std::abs(p.y()) > 0.015 || p.z() < -0.04 || p.z() > 0.02) continue;
-      if (!o.shape.grasp_any_yaw) {
-        // Fingers must close across the object's local y axis (within 25 degrees).
-        const Vec3 finger_axis = robot.tcp.linear().col(1);
-        const Vec3 obj_y = pose(i).linear().col(1);
-        if (std::abs(finger_axis.dot(obj_y)) < std::cos(25.0 * M_PI / 180.0)) continue;
-      }
+      if (!GraspBox::contains(p)) continue;
+      if (!o.shape.grasp_any_yaw && finger_alignment(robot.tcp, pose(i)) < std::cos(kGraspMaxYawErrorDeg * M_PI / 180.0))
+        continue;
       if (w > o.shape.grasp_width || robot.width_m < o.shape.grasp_width - 0.002) continue;
       const int former = o.parent;
       w = o.shape.grasp_width;

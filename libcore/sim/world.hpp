@@ -4,6 +4,7 @@
 // containment, pouring and scooping as state changes).
 #pragma once
 
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <string>
@@ -92,6 +93,21 @@ struct Limits {
 void append_gripper_items(std::vector<RenderItem>& items, const Pose& tcp, double width_m);
 
 // RISE's ready pose: [0.5, 0, 0.17], quaternion (w,x,y,z) = (0, 0, 1, 0), i.e. tool pointing down.
+// Where an object's grasp point must lie, in the TCP frame, for the closing fingers to take it
+// (x across the palm, y along the finger axis, z out of the tool).
+struct GraspBox {
+  static constexpr double kHalfX = 0.02, kHalfY = 0.015, kZMin = -0.04, kZMax = 0.02;
+  static bool contains(const Vec3& p) {
+    return std::abs(p.x()) <= kHalfX && std::abs(p.y()) <= kHalfY && p.z() >= kZMin && p.z() <= kZMax;
+  }
+};
+// Fingers must close across a non-round object's local y axis within this angle.
+constexpr double kGraspMaxYawErrorDeg = 25.0;
+// |cos| of the angle between the fingers' closing axis (TCP y) and the object's local y axis.
+double finger_alignment(const Pose& tcp, const Pose& T_base_obj);
+// That angle folded to [0, 90] degrees (the fingers are symmetric).
+double finger_yaw_error_deg(const Pose& tcp, const Pose& T_base_obj);
+
 Pose ready_tcp_pose();
 // A top-down TCP orientation whose fingers close along world direction (-sin yaw, cos yaw, 0).
 Mat3 top_down(double yaw);

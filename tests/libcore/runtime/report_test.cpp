@@ -22,6 +22,16 @@ DeployReport make(const std::string& label, const std::string& task, double sr, 
   t.num_decisions = static_cast<int>(acc.size());
   t.decisions = {{1, "grasp bottle", true, 31}, {2, "stop", false, 120}};
   t.frames = 130;
+  sim::GraspAttempt miss;
+  miss.frame = 12;
+  miss.object = 1;
+  miss.object_name = "salt_bottle";
+  miss.offset_tcp_m = sim::Vec3(0.025, -0.004, 0.01);
+  sim::GraspAttempt grasp = miss;
+  grasp.frame = 40;
+  grasp.offset_tcp_m = sim::Vec3(0.002, 0, 0);
+  grasp.grasped = true;
+  t.grasp_attempts = {miss, grasp};
   t.safety.workspace_clips = 3;
   r.trials.push_back(t);
   r.safety.workspace_clips = 3;
@@ -49,6 +59,17 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   nlohmann::json old = j;  // written before lag_fill existed: those runs truncated
   old.erase("lag_fill");
   EXPECT_EQ(DeployReport::from_json(old).lag_fill, "truncate");
+  ASSERT_EQ(back.trials[0].grasp_attempts.size(), 2u);
+  EXPECT_NEAR(back.trials[0].grasp_attempts[0].offset_tcp_m.x(), 0.025, 1e-12);
+  EXPECT_TRUE(back.trials[0].grasp_attempts[1].grasped);
+  EXPECT_EQ(j.at("grasps").at("misses"), 1);
+  EXPECT_TRUE(back.grasps_recorded);
+  nlohmann::json before_grasps = j;  // written before grasp attempts were recorded
+  before_grasps.erase("grasps");
+  for (auto& trial : before_grasps.at("trials")) trial.erase("grasp_attempts");
+  const DeployReport old_report = DeployReport::from_json(before_grasps);
+  EXPECT_FALSE(old_report.grasps_recorded);
+  EXPECT_EQ(format_runtime_lines({old_report}).find("grasps:"), std::string::npos);
   nlohmann::json broken = j;
   broken.erase("metrics");
   EXPECT_THROW(DeployReport::from_json(broken), Error);
@@ -74,6 +95,9 @@ TEST(Report, RuntimeLinesCarryRatesLagAndSafety) {
   EXPECT_NE(line.find("policy 12.5 Hz"), std::string::npos) << line;
   EXPECT_NE(line.find("lag 3.50 frames mean, 7 max"), std::string::npos) << line;
   EXPECT_NE(line.find("3 clips"), std::string::npos) << line;
+  EXPECT_NE(line.find("grasps: 1 of 2 closings took an object, 0 trials never closed; 1 misses: grasp point 27 mm away"),
+            std::string::npos) << line;
+  EXPECT_NE(line.find("(25, -4, 10) mm; outside x/y/z/yaw: 1/0/0/0"), std::string::npos) << line;
 }
 
 TEST(Report, SignificanceComparesEachReportWithTheFirstOfItsTask) {

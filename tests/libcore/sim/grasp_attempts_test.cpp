@@ -1,0 +1,127 @@
+// Grasp attempts: which closings of the empty gripper count, where the missed object was in the
+// TCP frame, and their summary over trials.
+#include <gtest/gtest.h>
+
+#include "libcore/sim/env.hpp"
+#include "libcore/sim/evaluate.hpp"
+
+namespace histpol::sim {
+namespace {
+
+// Steps `env` towards `tcp` with `width` for `steps` control periods.
+void drive(SimEnv& env, const Pose& tcp, double width, int steps) {
+  for (int i = 0; i < steps && !env.done(); ++i) {
+    Action a;
+    a.tcp = tcp;
+    a.gripper_width_m = width;
+    env.step(a);
+  }
+}
+
+struct SaltScene {
+  SimEnv env;
+  int bottle = -1;
+  Vec3 grasp_point = Vec3::Zero();
+  explicit SaltScene(uint64_t seed) : env(options()) {
+    env.reset(seed);
+    bottle = env.world().find("salt_bottle");
+    grasp_point = env.world().pose(bottle) * env.world().object(bottle).shape.grasp_local;
+  }
+  static SimOptions options() {
+    SimOptions o;
+    o.task = "add_salt";
+    o.idle_stop_s = 0;
+    return o;
+  }
+};
+
+TEST(GraspAttempts, TheExpertsGraspsAreRecordedOnTargetAndItsPreShapingIsNot) {
+  SimOptions o;
+  o.task = "add_salt";
+  SimEnv env(o);
+  env.reset(3);
+  Expert expert = env.make_expert();
+  while (!env.done()) env.step(expert.act(env.world()));
+  const TrialResult r = env.result();
+  ASSERT_TRUE(r.success);
+  // The expert opens from 8 cm to the bottle's width plus a margin on the way (a closing that
+  // stays wider than the bottle) and closes once, on it.
+  ASSERT_EQ(r.grasp_attempts.size(), 1u);
+  const GraspAttempt& a = r.grasp_attempts[0];
+  EXPECT_TRUE(a.grasped);
+  EXPECT_EQ(a.object_name, "salt_bottle");
+  EXPECT_LT(a.offset_tcp_m.norm(), 0.002);
+  EXPECT_EQ(a.frame, r.decisions.at(0).frame - 2);  // two frames of closing before the grasp decides D1
+}
+
+TEST(GraspAttempts, AClosingBesideTheBottleIsAMissWithItsOffsetInTheTcpFrame) {
+  SaltScene s(0);
+  // 3 cm beside the grasp point along TCP x (top-down yaw 0: base x and TCP x agree up to sign).
+  const Pose above = make_pose(s.grasp_point + Vec3(0, 0, 0.1), top_down(0));
+  const Pose beside = make_pose(s.grasp_point + above.linear().col(0) * 0.03, top_down(0));
+  drive(s.env, above, 0.08, 40);
+  drive(s.env, beside, 0.08, 40);
+  drive(s.env, beside, 0.0, 15);
+  drive(s.env, beside, 0.08, 15);
+  // Then on it: a grasp.
+  const Pose on = make_pose(s.grasp_point, top_down(0));
+  drive(s.env, above, 0.08, 30);
+  drive(s.env, on, 0.08, 40);
+  drive(s.env, on, 0.0, 15);
+  const TrialResult r = s.env.result();
+  ASSERT_EQ(r.grasp_attempts.size(), 2u);
+  const GraspAttempt& miss = r.grasp_attempts[0];
+  EXPECT_FALSE(miss.grasped);
+  EXPECT_EQ(miss.object, s.bottle);
+  EXPECT_NEAR(miss.offset_tcp_m.x(), -0.03, 1e-3);  // the grasp point is 3 cm behind the TCP along its x
+  EXPECT_NEAR(miss.offset_tcp_m.y(), 0.0, 1e-3);
+  EXPECT_NEAR(miss.offset_tcp_m.z(), 0.0, 1e-3);
+  EXPECT_FALSE(GraspBox::contains(miss.offset_tcp_m));
+  EXPECT_TRUE(r.grasp_attempts[1].grasped);
+  EXPECT_LT(r.grasp_attempts[1].offset_tcp_m.norm(), 1e-3);
+}
+
+TEST(GraspAttempts, ClosingOnlyPartwayIsNotAnAttempt) {
+  SaltScene s(0);
+  const double bottle_width = s.env.world().object(s.bottle).shape.grasp_width;
+  drive(s.env, make_pose(s.grasp_point + Vec3(0, 0, 0.1), top_down(0)), bottle_width + 0.01, 30);
+  EXPECT_TRUE(s.env.result().grasp_attempts.empty());
+  drive(s.env, make_pose(s.grasp_point + Vec3(0, 0, 0.1), top_down(0)), 0.0, 15);  // 10 cm above it
+  const auto attempts = s.env.result().grasp_attempts;
+  ASSERT_EQ(attempts.size(), 1u);
+  EXPECT_FALSE(attempts[0].grasped);
+  EXPECT_NEAR(attempts[0].offset_tcp_m.z(), 0.1, 1e-3);  // TCP z points down, out of the tool
+}
+
+TEST(GraspAttempts, SummaryCountsMissesByTheBoundTheyMissed) {
+  auto attempt = [](double x, double y, double z, bool grasped, double yaw = 0) {
+    GraspAttempt a;
+    a.object = 0;
+    a.offset_tcp_m = Vec3(x, y, z);
+    a.grasped = grasped;
+    a.yaw_error_deg = yaw;
+    return a;
+  };
+  GraspAttempt nothing;  // no graspable object in the world: neither a grasp nor a miss
+  const GraspSummary g = summarize_grasps({{attempt(0, 0, 0, true)},
+                                           {attempt(0.03, 0, 0, false), attempt(0, 0.02, 0.05, false)},
+                                           {},
+                                           {attempt(0, 0, 0.004, false, 40), nothing}});
+  EXPECT_EQ(g.attempts, 5);
+  EXPECT_EQ(g.grasped, 1);
+  EXPECT_EQ(g.trials_without_attempt, 1);
+  EXPECT_EQ(g.misses, 3);
+  EXPECT_NEAR(g.miss_median_mm, 30.0, 1e-9);  // of 4, 30 and 53.9 mm
+  EXPECT_NEAR(g.miss_mean_offset_mm.x(), 10.0, 1e-9);
+  EXPECT_NEAR(g.miss_mean_offset_mm.y(), 20.0 / 3, 1e-9);
+  EXPECT_NEAR(g.miss_mean_offset_mm.z(), 18.0, 1e-9);
+  EXPECT_EQ(g.misses_out_x, 1);
+  EXPECT_EQ(g.misses_out_y, 1);
+  EXPECT_EQ(g.misses_out_z, 1);
+  EXPECT_EQ(g.misses_out_yaw, 1);
+  const GraspSummary even = summarize_grasps({{attempt(0.01, 0, 0, false), attempt(0.03, 0, 0, false)}});
+  EXPECT_NEAR(even.miss_median_mm, 20.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace histpol::sim
