@@ -91,10 +91,11 @@ TrialReport trial_from(const nlohmann::json& j) {
 
 // Written for readers of the JSON; read_report recomputes it from the trials.
 nlohmann::json grasps_json(const sim::GraspSummary& g) {
-  const sim::Vec3& m = g.miss_mean_offset_mm;
+  auto xyz = [](const sim::Vec3& v) { return nlohmann::json{v.x(), v.y(), v.z()}; };
   return {{"attempts", g.attempts}, {"grasped", g.grasped}, {"trials_without_attempt", g.trials_without_attempt},
-          {"misses", g.misses}, {"miss_median_mm", g.miss_median_mm}, {"miss_mean_offset_tcp_mm", {m.x(), m.y(), m.z()}},
-          {"misses_outside", {{"x", g.misses_out_x}, {"y", g.misses_out_y}, {"z", g.misses_out_z}, {"yaw", g.misses_out_yaw}}}};
+          {"first_attempts", g.first_attempts}, {"first_grasped", g.first_grasped},
+          {"first_mean_offset_tcp_mm", xyz(g.first_mean_offset_mm)}, {"first_sd_offset_tcp_mm", xyz(g.first_sd_offset_mm)},
+          {"first_missed_outside", {{"x", g.first_out_x}, {"y", g.first_out_y}, {"z", g.first_out_z}, {"yaw", g.first_out_yaw}}}};
 }
 
 std::string percent(double x) {
@@ -265,12 +266,12 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
     out += buf;
     const sim::GraspSummary g = r.grasps();
     if (!r.grasps_recorded) continue;
+    const sim::Vec3 &m = g.first_mean_offset_mm, &sd = g.first_sd_offset_mm;
     std::snprintf(buf, sizeof buf,
-                  "  grasps: %d of %d closings took an object, %d trials never closed; %d misses: grasp point %.0f mm away "
-                  "(median), mean offset in the TCP frame (%.0f, %.0f, %.0f) mm; outside x/y/z/yaw: %d/%d/%d/%d\n",
-                  g.grasped, g.attempts, g.trials_without_attempt, g.misses, g.miss_median_mm, g.miss_mean_offset_mm.x(),
-                  g.miss_mean_offset_mm.y(), g.miss_mean_offset_mm.z(), g.misses_out_x, g.misses_out_y, g.misses_out_z,
-                  g.misses_out_yaw);
+                  "  grasps: %d of %d attempts took an object, %d trials never closed; first attempts: %d of %d grasped, "
+                  "offset in the TCP frame (%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses outside x/y/z/yaw %d/%d/%d/%d\n",
+                  g.grasped, g.attempts, g.trials_without_attempt, g.first_grasped, g.first_attempts, m.x(), m.y(), m.z(),
+                  sd.x(), sd.y(), sd.z(), g.first_out_x, g.first_out_y, g.first_out_z, g.first_out_yaw);
     out += buf;
   }
   return out;

@@ -37,32 +37,35 @@ Metrics compute_metrics(const std::vector<TrialResult>& trials) {
 
 GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& attempts_per_trial) {
   GraspSummary g;
-  std::vector<double> miss_mm;
+  std::vector<Vec3> first_mm;
   for (const auto& trial : attempts_per_trial) {
-    if (trial.empty()) ++g.trials_without_attempt;
+    if (trial.empty()) {
+      ++g.trials_without_attempt;
+      continue;
+    }
     for (const GraspAttempt& a : trial) {
       ++g.attempts;
-      if (a.grasped) {
-        ++g.grasped;
-        continue;
-      }
-      if (a.object < 0) continue;
-      const Vec3& p = a.offset_tcp_m;
-      miss_mm.push_back(1000.0 * p.norm());
-      g.miss_mean_offset_mm += 1000.0 * p;
-      if (std::abs(p.x()) > GraspBox::kHalfX) ++g.misses_out_x;
-      if (std::abs(p.y()) > GraspBox::kHalfY) ++g.misses_out_y;
-      if (p.z() < GraspBox::kZMin || p.z() > GraspBox::kZMax) ++g.misses_out_z;
-      if (a.yaw_error_deg > kGraspMaxYawErrorDeg) ++g.misses_out_yaw;
+      if (a.grasped) ++g.grasped;
     }
+    const GraspAttempt& first = trial.front();
+    ++g.first_attempts;
+    if (first.object < 0) continue;
+    first_mm.push_back(1000.0 * first.offset_tcp_m);
+    if (first.grasped) {
+      ++g.first_grasped;
+      continue;
+    }
+    const Vec3& p = first.offset_tcp_m;
+    if (std::abs(p.x()) > GraspBox::kHalfX) ++g.first_out_x;
+    if (std::abs(p.y()) > GraspBox::kHalfY) ++g.first_out_y;
+    if (p.z() < GraspBox::kZMin || p.z() > GraspBox::kZMax) ++g.first_out_z;
+    if (first.yaw_error_deg > kGraspMaxYawErrorDeg) ++g.first_out_yaw;
   }
-  g.misses = static_cast<int>(miss_mm.size());
-  if (g.misses > 0) {
-    g.miss_mean_offset_mm /= g.misses;
-    const auto mid = miss_mm.begin() + g.misses / 2;
-    std::nth_element(miss_mm.begin(), mid, miss_mm.end());
-    g.miss_median_mm = *mid;
-    if (g.misses % 2 == 0) g.miss_median_mm = (g.miss_median_mm + *std::max_element(miss_mm.begin(), mid)) / 2;
+  if (!first_mm.empty()) {
+    for (const Vec3& v : first_mm) g.first_mean_offset_mm += v;
+    g.first_mean_offset_mm /= static_cast<double>(first_mm.size());
+    for (const Vec3& v : first_mm) g.first_sd_offset_mm += (v - g.first_mean_offset_mm).cwiseAbs2();
+    g.first_sd_offset_mm = (g.first_sd_offset_mm / static_cast<double>(first_mm.size())).cwiseSqrt();
   }
   return g;
 }

@@ -31,14 +31,16 @@ struct TrialResult {
   std::vector<GraspAttempt> grasp_attempts;
 };
 
-// Grasp attempts over trials: how many closed on something, and how the misses missed.
+// Grasp attempts over trials. The first attempt of a trial measures the reach (later ones follow a
+// miss, often in the air); its offsets' mean is a bias, their spread the policy's precision.
 struct GraspSummary {
   int attempts = 0, grasped = 0;
   int trials_without_attempt = 0;
-  int misses = 0;                              // attempts that took nothing (with an object in the world)
-  double miss_median_mm = 0;                   // median distance of a miss's grasp point from the TCP
-  Vec3 miss_mean_offset_mm = Vec3::Zero();     // mean grasp-point offset of the misses (TCP frame): a bias
-  int misses_out_x = 0, misses_out_y = 0, misses_out_z = 0, misses_out_yaw = 0;  // bound each missed
+  int first_attempts = 0, first_grasped = 0;   // one per trial that made an attempt
+  Vec3 first_mean_offset_mm = Vec3::Zero();    // TCP frame, over first attempts with an object
+  Vec3 first_sd_offset_mm = Vec3::Zero();      // population standard deviation per axis
+  // First attempts that missed, by the bound they missed (one may miss several).
+  int first_out_x = 0, first_out_y = 0, first_out_z = 0, first_out_yaw = 0;
 };
 GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& attempts_per_trial);
 

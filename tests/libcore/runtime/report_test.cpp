@@ -62,7 +62,8 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   ASSERT_EQ(back.trials[0].grasp_attempts.size(), 2u);
   EXPECT_NEAR(back.trials[0].grasp_attempts[0].offset_tcp_m.x(), 0.025, 1e-12);
   EXPECT_TRUE(back.trials[0].grasp_attempts[1].grasped);
-  EXPECT_EQ(j.at("grasps").at("misses"), 1);
+  EXPECT_EQ(j.at("grasps").at("first_grasped"), 0);
+  EXPECT_EQ(j.at("grasps").at("first_missed_outside").at("x"), 1);
   EXPECT_TRUE(back.grasps_recorded);
   nlohmann::json before_grasps = j;  // written before grasp attempts were recorded
   before_grasps.erase("grasps");
@@ -95,9 +96,9 @@ TEST(Report, RuntimeLinesCarryRatesLagAndSafety) {
   EXPECT_NE(line.find("policy 12.5 Hz"), std::string::npos) << line;
   EXPECT_NE(line.find("lag 3.50 frames mean, 7 max"), std::string::npos) << line;
   EXPECT_NE(line.find("3 clips"), std::string::npos) << line;
-  EXPECT_NE(line.find("grasps: 1 of 2 closings took an object, 0 trials never closed; 1 misses: grasp point 27 mm away"),
+  EXPECT_NE(line.find("grasps: 1 of 2 attempts took an object, 0 trials never closed; first attempts: 0 of 1 grasped, "
+                      "offset in the TCP frame (25, -4, 10) +- (0, 0, 0) mm, misses outside x/y/z/yaw 1/0/0/0"),
             std::string::npos) << line;
-  EXPECT_NE(line.find("(25, -4, 10) mm; outside x/y/z/yaw: 1/0/0/0"), std::string::npos) << line;
 }
 
 TEST(Report, SignificanceComparesEachReportWithTheFirstOfItsTask) {

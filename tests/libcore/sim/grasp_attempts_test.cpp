@@ -2,6 +2,8 @@
 // TCP frame, and their summary over trials.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "libcore/sim/env.hpp"
 #include "libcore/sim/evaluate.hpp"
 
@@ -93,7 +95,7 @@ TEST(GraspAttempts, ClosingOnlyPartwayIsNotAnAttempt) {
   EXPECT_NEAR(attempts[0].offset_tcp_m.z(), 0.1, 1e-3);  // TCP z points down, out of the tool
 }
 
-TEST(GraspAttempts, SummaryCountsMissesByTheBoundTheyMissed) {
+TEST(GraspAttempts, SummaryMeasuresTheFirstAttemptOfEachTrial) {
   auto attempt = [](double x, double y, double z, bool grasped, double yaw = 0) {
     GraspAttempt a;
     a.object = 0;
@@ -102,25 +104,27 @@ TEST(GraspAttempts, SummaryCountsMissesByTheBoundTheyMissed) {
     a.yaw_error_deg = yaw;
     return a;
   };
-  GraspAttempt nothing;  // no graspable object in the world: neither a grasp nor a miss
-  const GraspSummary g = summarize_grasps({{attempt(0, 0, 0, true)},
-                                           {attempt(0.03, 0, 0, false), attempt(0, 0.02, 0.05, false)},
+  GraspAttempt nothing;  // no graspable object in the world: counted, but has no offset
+  const GraspSummary g = summarize_grasps({{attempt(0, 0.002, 0, true)},
+                                           {attempt(0.03, 0.02, 0, false), attempt(0, 0, 0, true)},
                                            {},
-                                           {attempt(0, 0, 0.004, false, 40), nothing}});
+                                           {attempt(0, -0.016, 0.03, false, 40)},
+                                           {nothing}});
   EXPECT_EQ(g.attempts, 5);
-  EXPECT_EQ(g.grasped, 1);
+  EXPECT_EQ(g.grasped, 2);
   EXPECT_EQ(g.trials_without_attempt, 1);
-  EXPECT_EQ(g.misses, 3);
-  EXPECT_NEAR(g.miss_median_mm, 30.0, 1e-9);  // of 4, 30 and 53.9 mm
-  EXPECT_NEAR(g.miss_mean_offset_mm.x(), 10.0, 1e-9);
-  EXPECT_NEAR(g.miss_mean_offset_mm.y(), 20.0 / 3, 1e-9);
-  EXPECT_NEAR(g.miss_mean_offset_mm.z(), 18.0, 1e-9);
-  EXPECT_EQ(g.misses_out_x, 1);
-  EXPECT_EQ(g.misses_out_y, 1);
-  EXPECT_EQ(g.misses_out_z, 1);
-  EXPECT_EQ(g.misses_out_yaw, 1);
-  const GraspSummary even = summarize_grasps({{attempt(0.01, 0, 0, false), attempt(0.03, 0, 0, false)}});
-  EXPECT_NEAR(even.miss_median_mm, 20.0, 1e-9);
+  EXPECT_EQ(g.first_attempts, 4);
+  EXPECT_EQ(g.first_grasped, 1);  // the second trial's later grasp does not count as its first
+  // First offsets (mm): (0, 2, 0), (30, 20, 0), (0, -16, 30).
+  EXPECT_NEAR(g.first_mean_offset_mm.x(), 10.0, 1e-9);
+  EXPECT_NEAR(g.first_mean_offset_mm.y(), 2.0, 1e-9);
+  EXPECT_NEAR(g.first_mean_offset_mm.z(), 10.0, 1e-9);
+  EXPECT_NEAR(g.first_sd_offset_mm.x(), std::sqrt(200.0), 1e-9);  // (100 + 400 + 100) / 3
+  EXPECT_NEAR(g.first_sd_offset_mm.y(), std::sqrt(648.0 / 3), 1e-9);
+  EXPECT_EQ(g.first_out_x, 1);
+  EXPECT_EQ(g.first_out_y, 2);
+  EXPECT_EQ(g.first_out_z, 1);
+  EXPECT_EQ(g.first_out_yaw, 1);
 }
 
 }  // namespace
