@@ -166,6 +166,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
     t.num_decisions = result.num_decisions;
     t.decisions = result.decisions;
     t.grasp_attempts = result.grasp_attempts;
+    t.pours = result.pours;
     t.frames = static_cast<int>(s.frames);
     t.preload_frames = static_cast<int>(st.preload_frames);
     t.queries = st.queries;

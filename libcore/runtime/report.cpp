@@ -55,7 +55,14 @@ nlohmann::json trial_json(const TrialReport& t) {
     g.push_back({{"frame", a.frame}, {"object", a.object}, {"object_name", a.object_name},
                  {"offset_tcp_mm", {mm.x(), mm.y(), mm.z()}}, {"yaw_error_deg", a.yaw_error_deg}, {"grasped", a.grasped}});
   }
+  nlohmann::json pours = nlohmann::json::array();
+  for (const auto& p : t.pours) {
+    const sim::Vec3 mm = 1000.0 * p.offset_m;
+    pours.push_back({{"frame", p.frame}, {"tool", p.tool}, {"caught", p.caught}, {"container", p.container},
+                     {"offset_mm", {mm.x(), mm.y(), mm.z()}}, {"opening_radius_mm", 1000.0 * p.opening_radius_m}});
+  }
   return {{"seed", t.seed}, {"success", t.success}, {"num_decisions", t.num_decisions}, {"decisions", d}, {"grasp_attempts", g},
+          {"pours", pours},
           {"frames", t.frames}, {"preload_frames", t.preload_frames}, {"queries", t.queries}, {"lag_mean", t.lag_mean},
           {"lag_max", t.lag_max}, {"safety", t.safety.to_json()}};
 }
@@ -80,6 +87,18 @@ TrialReport trial_from(const nlohmann::json& j) {
       a.grasped = g.at("grasped");
       t.grasp_attempts.push_back(a);
     }
+  if (j.contains("pours"))  // likewise
+    for (const auto& q : j.at("pours")) {
+      sim::PourRecord p;
+      p.frame = q.at("frame");
+      p.tool = q.at("tool");
+      p.caught = q.at("caught");
+      p.container = q.at("container");
+      const auto mm = q.at("offset_mm").get<std::array<double, 3>>();
+      p.offset_m = sim::Vec3(mm[0], mm[1], mm[2]) / 1000.0;
+      p.opening_radius_m = q.at("opening_radius_mm").get<double>() / 1000.0;
+      t.pours.push_back(p);
+    }
   t.frames = j.at("frames");
   t.preload_frames = j.at("preload_frames");
   t.queries = j.at("queries");
@@ -96,6 +115,13 @@ nlohmann::json grasps_json(const sim::GraspSummary& g) {
           {"first_attempts", g.first_attempts}, {"first_grasped", g.first_grasped},
           {"first_mean_offset_tcp_mm", xyz(g.first_mean_offset_mm)}, {"first_sd_offset_tcp_mm", xyz(g.first_sd_offset_mm)},
           {"first_missed_outside", {{"x", g.first_out_x}, {"y", g.first_out_y}, {"z", g.first_out_z}, {"yaw", g.first_out_yaw}}}};
+}
+
+nlohmann::json pours_json(const sim::PourSummary& p) {
+  const sim::Vec3 &m = p.mean_offset_mm, &sd = p.sd_offset_mm;
+  return {{"pours", p.pours}, {"caught", p.caught}, {"trials_without_pour", p.trials_without_pour},
+          {"mean_offset_mm", {m.x(), m.y(), m.z()}}, {"sd_offset_mm", {sd.x(), sd.y(), sd.z()}},
+          {"mean_miss_distance_mm", p.mean_miss_distance_mm}};
 }
 
 std::string percent(double x) {
@@ -121,6 +147,12 @@ sim::GraspSummary DeployReport::grasps() const {
   return sim::summarize_grasps(per_trial);
 }
 
+sim::PourSummary DeployReport::pour_summary() const {
+  std::vector<std::vector<sim::PourRecord>> per_trial;
+  for (const auto& t : trials) per_trial.push_back(t.pours);
+  return sim::summarize_pours(per_trial);
+}
+
 nlohmann::json DeployReport::to_json() const {
   nlohmann::json trials_json = nlohmann::json::array();
   for (const auto& t : trials) trials_json.push_back(trial_json(t));
@@ -132,6 +164,7 @@ nlohmann::json DeployReport::to_json() const {
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
           {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"grasps", grasps_json(grasps())},
+          {"pours", pours_json(pour_summary())},
           {"elapsed_s", elapsed_s}, {"trials", trials_json}};
 }
 
@@ -170,6 +203,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.safety = SafetyCounters::from_json(j.at("safety"));
     r.elapsed_s = j.at("elapsed_s");
     r.grasps_recorded = j.contains("grasps");
+    r.pours_recorded = j.contains("pours");
     for (const auto& t : j.at("trials")) r.trials.push_back(trial_from(t));
     return r;
   } catch (const nlohmann::json::exception& e) {
@@ -272,6 +306,15 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
                   "offset in the TCP frame (%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses outside x/y/z/yaw %d/%d/%d/%d\n",
                   g.grasped, g.attempts, g.trials_without_attempt, g.first_grasped, g.first_attempts, m.x(), m.y(), m.z(),
                   sd.x(), sd.y(), sd.z(), g.first_out_x, g.first_out_y, g.first_out_z, g.first_out_yaw);
+    out += buf;
+    const sim::PourSummary p = r.pour_summary();
+    if (!r.pours_recorded || p.pours == 0) continue;  // tasks that never pour say nothing
+    const sim::Vec3 &pm = p.mean_offset_mm, &psd = p.sd_offset_mm;
+    std::snprintf(buf, sizeof buf,
+                  "  pours: %d of %d caught by a container, %d trials never poured; spout from the nearest rim's centre "
+                  "(%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses %.0f mm beyond the opening on average\n",
+                  p.caught, p.pours, p.trials_without_pour, pm.x(), pm.y(), pm.z(), psd.x(), psd.y(), psd.z(),
+                  p.mean_miss_distance_mm);
     out += buf;
   }
   return out;

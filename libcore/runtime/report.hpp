@@ -21,6 +21,7 @@ struct TrialReport {
   int num_decisions = 0;
   std::vector<sim::DecisionRecord> decisions;
   std::vector<sim::GraspAttempt> grasp_attempts;  // empty in reports written before they were recorded
+  std::vector<sim::PourRecord> pours;             // likewise
   int frames = 0, preload_frames = 0;
   int64_t queries = 0;
   double lag_mean = 0;
@@ -54,6 +55,8 @@ struct DeployReport {
 
   bool grasps_recorded = true;       // false for reports written before grasp attempts were
   sim::GraspSummary grasps() const;  // over the trials' grasp attempts
+  bool pours_recorded = true;        // false for reports written before pours were
+  sim::PourSummary pour_summary() const;
 
   nlohmann::json to_json() const;
   static DeployReport from_json(const nlohmann::json& j);  // throws histpol::Error on a bad report
@@ -65,7 +68,8 @@ DeployReport read_report(const std::filesystem::path& path);
 // One row per report label, one column group per task (in order of first appearance):
 // SR, DA, AL and the accumulated SR at D1..Dn. Cells a policy has no report for show "-".
 std::string format_table(const std::vector<DeployReport>& reports);
-// Rates, lag and safety counters, one line per report, then how the report's grasps missed.
+// Rates, lag and safety counters, one line per report, then how the report's grasps missed and,
+// for tasks that pour or dump, how many pours the containers caught.
 std::string format_runtime_lines(const std::vector<DeployReport>& reports);
 // Whether SR differs from the first report of the same task by more than chance: one line per
 // later report of that task, with Fisher's exact test (two-sided) on successes out of trials.

@@ -49,6 +49,7 @@ void SimEnv::reset(uint64_t seed) {
   done_ = false;
   last_events_.clear();
   grasp_attempts_.clear();
+  pours_.clear();
   closing_.reset();
   cache_frame_ = -1;
 }
@@ -78,6 +79,7 @@ void SimEnv::step(const Action& action) {
   last_events_ = world_.step(action, &hidden, dt, frame_);
   dispatch(last_events_);
   observe_closing(width_before, held_before, frame_);
+  record_pours();
   ++robot_steps_;
   const bool moved = (world_.robot.tcp.translation() - before.translation()).norm() > 5e-4 ||
                      rotation_angle(world_.robot.tcp, before) > 2e-3 ||
@@ -144,6 +146,24 @@ void SimEnv::end_closing() {
   closing_.reset();
 }
 
+void SimEnv::record_pours() {
+  for (const Event& e : last_events_) {
+    if (e.by_hand || (e.type != EventType::Pour && e.type != EventType::Dump && e.type != EventType::Spill)) continue;
+    PourRecord p;
+    p.frame = e.frame;
+    p.tool = world_.object(e.object).spec.name;
+    p.caught = e.other >= 0;
+    const int c = p.caught ? e.other : world_.nearest_container(e.at, e.object);
+    if (c >= 0) {
+      const ObjectState& o = world_.object(c);
+      p.container = o.spec.name;
+      p.offset_m = e.at - world_.pose(c) * Vec3(0, 0, o.shape.height);
+      p.opening_radius_m = o.shape.inner_half;
+    }
+    pours_.push_back(p);
+  }
+}
+
 void SimEnv::finish(int frame) {
   end_closing();
   Event stop;
@@ -155,7 +175,7 @@ void SimEnv::finish(int frame) {
 }
 
 TrialResult SimEnv::result() const {
-  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_};
+  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_};
 }
 
 CameraModel SimEnv::wrist_camera_now() const {

@@ -106,6 +106,8 @@ class SimEnv {
   // Grasp-attempt bookkeeping after a robot step that started with this gap and held object.
   void observe_closing(double width_before, int held_before, int frame);
   void end_closing();
+  // Pours and dumps among the last step's events, measured against the nearest container.
+  void record_pours();
   // Frame buffers reused across observe() calls unless a caller still holds them.
   struct Slot {
     RenderBuffers exact;
@@ -126,6 +128,7 @@ class SimEnv {
   uint64_t seed_ = 0;
   std::vector<Event> last_events_;
   std::vector<GraspAttempt> grasp_attempts_;
+  std::vector<PourRecord> pours_;
   std::optional<GraspAttempt> closing_;  // the closing in progress
   double closing_nearest_m_ = 0, closing_min_width_m_ = 0;
   std::vector<Slot> slots_;

@@ -70,6 +70,32 @@ GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& atte
   return g;
 }
 
+PourSummary summarize_pours(const std::vector<std::vector<PourRecord>>& pours_per_trial) {
+  PourSummary s;
+  std::vector<Vec3> offsets_mm;
+  int misses_measured = 0;
+  for (const auto& trial : pours_per_trial) {
+    if (trial.empty()) ++s.trials_without_pour;
+    for (const PourRecord& p : trial) {
+      ++s.pours;
+      if (p.caught) ++s.caught;
+      if (p.container.empty()) continue;
+      offsets_mm.push_back(1000.0 * p.offset_m);
+      if (p.caught) continue;
+      s.mean_miss_distance_mm += 1000.0 * std::max(0.0, p.offset_m.head<2>().norm() - p.opening_radius_m);
+      ++misses_measured;
+    }
+  }
+  if (misses_measured) s.mean_miss_distance_mm /= misses_measured;
+  if (!offsets_mm.empty()) {
+    for (const Vec3& v : offsets_mm) s.mean_offset_mm += v;
+    s.mean_offset_mm /= static_cast<double>(offsets_mm.size());
+    for (const Vec3& v : offsets_mm) s.sd_offset_mm += (v - s.mean_offset_mm).cwiseAbs2();
+    s.sd_offset_mm = (s.sd_offset_mm / static_cast<double>(offsets_mm.size())).cwiseSqrt();
+  }
+  return s;
+}
+
 double chance_decision_accuracy(const std::vector<int>& options) {
   double reach = 1.0, made = 0.0, correct = 0.0;
   for (int n : options) {

@@ -24,12 +24,36 @@ struct GraspAttempt {
   bool grasped = false;
 };
 
+// One emptying of a held tool: the salt bottle's pour, the shovel's dump. Where the contents left
+// it (the bottle's mouth, the shovel's blade), against the open container nearest to that point.
+// A pour that misses still counts as a pour for the task's judge, so a trial can make every
+// decision right and fail here (docs/metrics.md, "Pours").
+struct PourRecord {
+  int frame = 0;
+  std::string tool;                 // the held object's name
+  bool caught = false;              // the contents went into a container
+  std::string container;            // the nearest container's name ("" when the scene has none)
+  Vec3 offset_m = Vec3::Zero();     // spout - that container's rim centre (world axes; z above the rim)
+  double opening_radius_m = 0;      // its opening: a spout farther from the axis misses
+};
+
 struct TrialResult {
   int num_decisions = 0;                 // n of D1..Dn for the task
   std::vector<DecisionRecord> decisions;  // in order; scoring stops at the first wrong one
   bool success = false;
   std::vector<GraspAttempt> grasp_attempts;
+  std::vector<PourRecord> pours;
 };
+
+// Pours and dumps over trials: how many the containers caught, and where the spout was.
+struct PourSummary {
+  int pours = 0, caught = 0;
+  int trials_without_pour = 0;
+  Vec3 mean_offset_mm = Vec3::Zero();  // over pours with a container in the scene
+  Vec3 sd_offset_mm = Vec3::Zero();    // population standard deviation per axis
+  double mean_miss_distance_mm = 0;    // misses: horizontal distance of the spout beyond the opening's edge
+};
+PourSummary summarize_pours(const std::vector<std::vector<PourRecord>>& pours_per_trial);
 
 // Grasp attempts over trials. The first attempt of a trial measures the reach (later ones follow a
 // miss, often in the air); its offsets' mean is a bias, their spread the policy's precision.

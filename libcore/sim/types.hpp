@@ -80,6 +80,7 @@ struct Event {
   int other = -1;   // Grasp: former parent; Land: support (-1 table); Pour/Dump: target container
   int frame = 0;
   bool by_hand = false;  // caused by the simulated human hand (pre-loaded phase)
+  Vec3 at = Vec3::Zero();  // Pour / Dump / Spill: where the contents left the tool (world frame)
 };
 
 // Ids in rendered id images: 0 static scene (table, floor, wall), 1 + object index, and these.

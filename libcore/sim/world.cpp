@@ -2,6 +2,7 @@
 #include "libcore/sim/world.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "libcore/base/error.hpp"
 
@@ -312,11 +313,32 @@ void World::settle(double dt, int frame, std::vector<Event>& events) {
   }
 }
 
+namespace {
+// The containers pours and dumps can fill: not the candy bin (scooped from) nor the lid boxes.
+bool catches_contents(const ObjectState& o) {
+  return o.shape.container && o.spec.kind != Kind::CandyBin && o.spec.kind != Kind::LidBox;
+}
+}  // namespace
+
+int World::nearest_container(const Vec3& p, int exclude) const {
+  int best = -1;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (int j = 0; j < num_objects(); ++j) {
+    const ObjectState& o = objects_[j];
+    if (j == exclude || !catches_contents(o) || held_by_gripper(j)) continue;
+    const double d = (pose(j).inverse() * p).head<2>().norm();
+    if (d < best_d) {
+      best_d = d;
+      best = j;
+    }
+  }
+  return best;
+}
+
 int World::container_under(const Vec3& p, int exclude) const {
   for (int j = 0; j < num_objects(); ++j) {
     const ObjectState& o = objects_[j];
-    if (j == exclude || !o.shape.container || held_by_gripper(j)) continue;
-    if (o.spec.kind == Kind::CandyBin || o.spec.kind == Kind::LidBox) continue;
+    if (j == exclude || !catches_contents(o) || held_by_gripper(j)) continue;
     const Pose Tj = pose(j);
     const Vec3 local = Tj.inverse() * p;
     if (std::hypot(local.x(), local.y()) <= o.shape.inner_half && local.z() > 0.5 * o.shape.height)
@@ -337,7 +359,7 @@ void World::detect_pour_and_scoop(int frame, std::vector<Event>& events) {
       const Vec3 mouth = T * Vec3(0, 0, o.shape.height);
       const int target = container_under(mouth, i);
       if (target >= 0) objects_[target].contents += 1;  // salt: a state change, never drawn
-      events.push_back({EventType::Pour, i, target, frame, false});
+      events.push_back({EventType::Pour, i, target, frame, false, mouth});
     } else if (o.pouring && tilt < 45.0 * M_PI / 180.0) {
       o.pouring = false;
     }
@@ -360,7 +382,7 @@ void World::detect_pour_and_scoop(int frame, std::vector<Event>& events) {
       o.loaded = o.show_extra = false;
       const int target = container_under(blade, i);
       if (target >= 0) objects_[target].contents += 1;  // candies vanish into the bowl
-      events.push_back({target >= 0 ? EventType::Dump : EventType::Spill, i, target, frame, false});
+      events.push_back({target >= 0 ? EventType::Dump : EventType::Spill, i, target, frame, false, blade});
     }
   }
 }

@@ -145,6 +145,10 @@ class World {
 
   void render_items(std::vector<RenderItem>& items) const;
 
+  // The open container (the kinds that catch salt and candies) whose opening's axis is nearest
+  // to p horizontally, other than `exclude` and what the gripper holds; -1 when there is none.
+  int nearest_container(const Vec3& p, int exclude) const;
+
  private:
   void step_robot(const Action& action, double dt, int frame, std::vector<Event>& events);
   void step_hand(const HandCommand& cmd, int frame, std::vector<Event>& events);

@@ -1,6 +1,8 @@
 // The deploy report: JSON round trip, and the Table I layout of several reports side by side.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "libcore/base/error.hpp"
 #include "libcore/runtime/report.hpp"
 
@@ -32,6 +34,13 @@ DeployReport make(const std::string& label, const std::string& task, double sr, 
   grasp.offset_tcp_m = sim::Vec3(0.002, 0, 0);
   grasp.grasped = true;
   t.grasp_attempts = {miss, grasp};
+  sim::PourRecord pour;
+  pour.frame = 80;
+  pour.tool = "salt_bottle";
+  pour.container = "bowl";
+  pour.offset_m = sim::Vec3(0.06, 0.01, 0.05);
+  pour.opening_radius_m = 0.039;
+  t.pours = {pour};
   t.safety.workspace_clips = 3;
   r.trials.push_back(t);
   r.safety.workspace_clips = 3;
@@ -71,6 +80,20 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   const DeployReport old_report = DeployReport::from_json(before_grasps);
   EXPECT_FALSE(old_report.grasps_recorded);
   EXPECT_EQ(format_runtime_lines({old_report}).find("grasps:"), std::string::npos);
+  ASSERT_EQ(back.trials[0].pours.size(), 1u);
+  EXPECT_NEAR(back.trials[0].pours[0].offset_m.x(), 0.06, 1e-12);
+  EXPECT_NEAR(back.trials[0].pours[0].opening_radius_m, 0.039, 1e-12);
+  EXPECT_EQ(back.trials[0].pours[0].container, "bowl");
+  EXPECT_EQ(j.at("pours").at("caught"), 0);
+  EXPECT_NEAR(j.at("pours").at("mean_miss_distance_mm").get<double>(), std::hypot(60.0, 10.0) - 39.0, 1e-9);
+  EXPECT_NE(format_runtime_lines({back}).find("pours: 0 of 1 caught"), std::string::npos);
+  nlohmann::json before_pours = j;  // written before pours were recorded
+  before_pours.erase("pours");
+  for (auto& trial : before_pours.at("trials")) trial.erase("pours");
+  const DeployReport no_pours = DeployReport::from_json(before_pours);
+  EXPECT_FALSE(no_pours.pours_recorded);
+  EXPECT_TRUE(no_pours.trials[0].pours.empty());
+  EXPECT_EQ(format_runtime_lines({no_pours}).find("pours:"), std::string::npos);
   nlohmann::json broken = j;
   broken.erase("metrics");
   EXPECT_THROW(DeployReport::from_json(broken), Error);
