@@ -35,6 +35,18 @@ Metrics compute_metrics(const std::vector<TrialResult>& trials) {
   return m;
 }
 
+namespace {
+// Per-axis mean and population standard deviation; both stay zero for no values.
+void mean_and_sd(const std::vector<Vec3>& values, Vec3& mean, Vec3& sd) {
+  mean = sd = Vec3::Zero();
+  if (values.empty()) return;
+  for (const Vec3& v : values) mean += v;
+  mean /= static_cast<double>(values.size());
+  for (const Vec3& v : values) sd += (v - mean).cwiseAbs2();
+  sd = (sd / static_cast<double>(values.size())).cwiseSqrt();
+}
+}  // namespace
+
 GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& attempts_per_trial) {
   GraspSummary g;
   std::vector<Vec3> first_mm;
@@ -61,12 +73,7 @@ GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& atte
     if (p.z() < GraspBox::kZMin || p.z() > GraspBox::kZMax) ++g.first_out_z;
     if (first.yaw_error_deg > kGraspMaxYawErrorDeg) ++g.first_out_yaw;
   }
-  if (!first_mm.empty()) {
-    for (const Vec3& v : first_mm) g.first_mean_offset_mm += v;
-    g.first_mean_offset_mm /= static_cast<double>(first_mm.size());
-    for (const Vec3& v : first_mm) g.first_sd_offset_mm += (v - g.first_mean_offset_mm).cwiseAbs2();
-    g.first_sd_offset_mm = (g.first_sd_offset_mm / static_cast<double>(first_mm.size())).cwiseSqrt();
-  }
+  mean_and_sd(first_mm, g.first_mean_offset_mm, g.first_sd_offset_mm);
   return g;
 }
 
@@ -87,12 +94,7 @@ PourSummary summarize_pours(const std::vector<std::vector<PourRecord>>& pours_pe
     }
   }
   if (misses_measured) s.mean_miss_distance_mm /= misses_measured;
-  if (!offsets_mm.empty()) {
-    for (const Vec3& v : offsets_mm) s.mean_offset_mm += v;
-    s.mean_offset_mm /= static_cast<double>(offsets_mm.size());
-    for (const Vec3& v : offsets_mm) s.sd_offset_mm += (v - s.mean_offset_mm).cwiseAbs2();
-    s.sd_offset_mm = (s.sd_offset_mm / static_cast<double>(offsets_mm.size())).cwiseSqrt();
-  }
+  mean_and_sd(offsets_mm, s.mean_offset_mm, s.sd_offset_mm);
   return s;
 }
 

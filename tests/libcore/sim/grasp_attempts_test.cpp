@@ -4,36 +4,22 @@
 
 #include <cmath>
 
-#include "libcore/sim/env.hpp"
-#include "libcore/sim/evaluate.hpp"
+#include "tests/libcore/sim/sim_steps.hpp"
 
 namespace histpol::sim {
 namespace {
 
-// Steps `env` towards `tcp` with `width` for `steps` control periods.
-void drive(SimEnv& env, const Pose& tcp, double width, int steps) {
-  for (int i = 0; i < steps && !env.done(); ++i) {
-    Action a;
-    a.tcp = tcp;
-    a.gripper_width_m = width;
-    env.step(a);
-  }
-}
+using testing::drive;
+using testing::run_expert;
 
 struct SaltScene {
   SimEnv env;
   int bottle = -1;
   Vec3 grasp_point = Vec3::Zero();
-  explicit SaltScene(uint64_t seed) : env(options()) {
+  explicit SaltScene(uint64_t seed) : env(testing::without_idle_stop("add_salt")) {
     env.reset(seed);
     bottle = env.world().find("salt_bottle");
     grasp_point = env.world().pose(bottle) * env.world().object(bottle).shape.grasp_local;
-  }
-  static SimOptions options() {
-    SimOptions o;
-    o.task = "add_salt";
-    o.idle_stop_s = 0;
-    return o;
   }
 };
 
@@ -41,10 +27,7 @@ TEST(GraspAttempts, TheExpertsGraspsAreRecordedOnTargetAndItsPreShapingIsNot) {
   SimOptions o;
   o.task = "add_salt";
   SimEnv env(o);
-  env.reset(3);
-  Expert expert = env.make_expert();
-  while (!env.done()) env.step(expert.act(env.world()));
-  const TrialResult r = env.result();
+  const TrialResult r = run_expert(env, 3);
   ASSERT_TRUE(r.success);
   // The expert opens from 8 cm to the bottle's width plus a margin on the way (a closing that
   // stays wider than the bottle) and closes once, on it.

@@ -4,18 +4,14 @@
 
 #include <cmath>
 
-#include "libcore/sim/env.hpp"
-#include "libcore/sim/evaluate.hpp"
+#include "tests/libcore/sim/sim_steps.hpp"
 
 namespace histpol::sim {
 namespace {
 
-SimOptions options(const std::string& task) {
-  SimOptions o;
-  o.task = task;
-  o.idle_stop_s = 0;
-  return o;
-}
+using testing::drive;
+using testing::run_expert;
+using testing::without_idle_stop;
 
 bool has_event(const SimEnv& env, EventType type) {
   for (const Event& e : env.last_events())
@@ -23,21 +19,9 @@ bool has_event(const SimEnv& env, EventType type) {
   return false;
 }
 
-void drive(SimEnv& env, const Pose& tcp, double width, int steps) {
-  for (int i = 0; i < steps && !env.done(); ++i) {
-    Action a;
-    a.tcp = tcp;
-    a.gripper_width_m = width;
-    env.step(a);
-  }
-}
-
 TEST(Pours, TheExpertsPourLandsInTheBowlNearItsAxis) {
-  SimEnv env(options("add_salt"));
-  env.reset(3);
-  Expert expert = env.make_expert();
-  while (!env.done()) env.step(expert.act(env.world()));
-  const TrialResult r = env.result();
+  SimEnv env(without_idle_stop("add_salt"));
+  const TrialResult r = run_expert(env, 3);
   ASSERT_TRUE(r.success);
   ASSERT_EQ(r.pours.size(), 1u);
   const PourRecord& p = r.pours[0];
@@ -50,11 +34,8 @@ TEST(Pours, TheExpertsPourLandsInTheBowlNearItsAxis) {
 }
 
 TEST(Pours, TheExpertsThreeDumpsAllLandInTheBowl) {
-  SimEnv env(options("three_scoop"));
-  env.reset(4);
-  Expert expert = env.make_expert();
-  while (!env.done()) env.step(expert.act(env.world()));
-  const TrialResult r = env.result();
+  SimEnv env(without_idle_stop("three_scoop"));
+  const TrialResult r = run_expert(env, 4);
   ASSERT_TRUE(r.success);
   ASSERT_EQ(r.pours.size(), 3u);
   for (const PourRecord& p : r.pours) {
@@ -66,7 +47,7 @@ TEST(Pours, TheExpertsThreeDumpsAllLandInTheBowl) {
 
 TEST(Pours, APourBesideTheBowlIsAMissMeasuredFromTheNearestRim) {
   // The expert's own rollout, to learn where it holds the bottle when it pours.
-  SimEnv env(options("add_salt"));
+  SimEnv env(without_idle_stop("add_salt"));
   env.reset(3);
   Expert expert = env.make_expert();
   Pose pour_pose;
@@ -82,7 +63,7 @@ TEST(Pours, APourBesideTheBowlIsAMissMeasuredFromTheNearestRim) {
 
   // The same episode up to the grasp, then the pour 15 cm further along x: upright there first,
   // then tilting in place, so the mouth passes the pour angle at the shifted spot.
-  SimEnv shifted(options("add_salt"));
+  SimEnv shifted(without_idle_stop("add_salt"));
   shifted.reset(3);
   Expert again = shifted.make_expert();
   while (!shifted.done() && shifted.world().robot.held < 0) shifted.step(again.act(shifted.world()));
