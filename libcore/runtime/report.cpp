@@ -119,7 +119,7 @@ nlohmann::json grasps_json(const sim::GraspSummary& g) {
 
 nlohmann::json pours_json(const sim::PourSummary& p) {
   const sim::Vec3 &m = p.mean_offset_mm, &sd = p.sd_offset_mm;
-  return {{"pours", p.pours}, {"caught", p.caught}, {"trials_without_pour", p.trials_without_pour},
+  return {{"pours", p.pours}, {"caught", p.caught}, {"caught_by", p.caught_by}, {"trials_without_pour", p.trials_without_pour},
           {"mean_offset_mm", {m.x(), m.y(), m.z()}}, {"sd_offset_mm", {sd.x(), sd.y(), sd.z()}},
           {"mean_miss_distance_mm", p.mean_miss_distance_mm}};
 }
@@ -310,10 +310,13 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
     const sim::PourSummary p = r.pour_summary();
     if (!r.pours_recorded || p.pours == 0) continue;  // tasks that never pour say nothing
     const sim::Vec3 &pm = p.mean_offset_mm, &psd = p.sd_offset_mm;
+    std::string by;
+    for (const auto& [container, n] : p.caught_by) by += (by.empty() ? " (" : ", ") + container + " " + std::to_string(n);
+    if (!by.empty()) by += ")";
     std::snprintf(buf, sizeof buf,
-                  "  pours: %d of %d caught by a container, %d trials never poured; spout from the nearest rim's centre "
+                  "  pours: %d of %d caught by a container%s, %d trials never poured; spout from the nearest rim's centre "
                   "(%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses %.0f mm beyond the opening on average\n",
-                  p.caught, p.pours, p.trials_without_pour, pm.x(), pm.y(), pm.z(), psd.x(), psd.y(), psd.z(),
+                  p.caught, p.pours, by.c_str(), p.trials_without_pour, pm.x(), pm.y(), pm.z(), psd.x(), psd.y(), psd.z(),
                   p.mean_miss_distance_mm);
     out += buf;
   }

@@ -85,7 +85,10 @@ PourSummary summarize_pours(const std::vector<std::vector<PourRecord>>& pours_pe
     if (trial.empty()) ++s.trials_without_pour;
     for (const PourRecord& p : trial) {
       ++s.pours;
-      if (p.caught) ++s.caught;
+      if (p.caught) {
+        ++s.caught;
+        ++s.caught_by[p.container];
+      }
       if (p.container.empty()) continue;
       offsets_mm.push_back(1000.0 * p.offset_m);
       if (p.caught) continue;

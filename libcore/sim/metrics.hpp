@@ -3,6 +3,7 @@
 // the accumulated SR per decision point.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -48,6 +49,7 @@ struct TrialResult {
 // Pours and dumps over trials: how many the containers caught, and where the spout was.
 struct PourSummary {
   int pours = 0, caught = 0;
+  std::map<std::string, int> caught_by;  // catches per container: a distractor may catch a pour
   int trials_without_pour = 0;
   Vec3 mean_offset_mm = Vec3::Zero();  // over pours with a container in the scene
   Vec3 sd_offset_mm = Vec3::Zero();    // population standard deviation per axis

@@ -86,7 +86,11 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   EXPECT_EQ(back.trials[0].pours[0].container, "bowl");
   EXPECT_EQ(j.at("pours").at("caught"), 0);
   EXPECT_NEAR(j.at("pours").at("mean_miss_distance_mm").get<double>(), std::hypot(60.0, 10.0) - 39.0, 1e-9);
-  EXPECT_NE(format_runtime_lines({back}).find("pours: 0 of 1 caught"), std::string::npos);
+  EXPECT_NE(format_runtime_lines({back}).find("pours: 0 of 1 caught by a container, 0 trials"), std::string::npos);
+  DeployReport caught = back;
+  caught.trials[0].pours[0].caught = true;
+  EXPECT_NE(format_runtime_lines({caught}).find("pours: 1 of 1 caught by a container (bowl 1), 0 trials"), std::string::npos);
+  EXPECT_EQ(caught.to_json().at("pours").at("caught_by").at("bowl"), 1);
   nlohmann::json before_pours = j;  // written before pours were recorded
   before_pours.erase("pours");
   for (auto& trial : before_pours.at("trials")) trial.erase("pours");

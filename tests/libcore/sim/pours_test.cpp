@@ -104,10 +104,11 @@ TEST(Pours, SummaryCountsCatchesAndMeasuresOffsetsAndMisses) {
   };
   const PourSummary s = summarize_pours({{pour(0.01, 0, 0.05, true)},
                                          {},
-                                         {pour(0.07, 0, 0.05, false), pour(0, -0.02, 0.02, true)},
+                                         {pour(0.07, 0, 0.05, false), pour(0, -0.02, 0.02, true, "cup")},
                                          {pour(0.1, 0, 0, false, "")}});  // no container in the scene
   EXPECT_EQ(s.pours, 4);
   EXPECT_EQ(s.caught, 2);
+  EXPECT_EQ(s.caught_by, (std::map<std::string, int>{{"bowl", 1}, {"cup", 1}}));
   EXPECT_EQ(s.trials_without_pour, 1);
   // Offsets (mm) of the three pours with a container: (10, 0, 50), (70, 0, 50), (0, -20, 20).
   EXPECT_NEAR(s.mean_offset_mm.x(), 80.0 / 3, 1e-9);
