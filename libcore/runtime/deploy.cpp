@@ -167,6 +167,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
     t.decisions = result.decisions;
     t.grasp_attempts = result.grasp_attempts;
     t.pours = result.pours;
+    t.timed_out = result.timed_out;
     t.frames = static_cast<int>(s.frames);
     t.preload_frames = static_cast<int>(st.preload_frames);
     t.queries = st.queries;

@@ -62,7 +62,7 @@ nlohmann::json trial_json(const TrialReport& t) {
                      {"offset_mm", {mm.x(), mm.y(), mm.z()}}, {"opening_radius_mm", 1000.0 * p.opening_radius_m}});
   }
   return {{"seed", t.seed}, {"success", t.success}, {"num_decisions", t.num_decisions}, {"decisions", d}, {"grasp_attempts", g},
-          {"pours", pours},
+          {"pours", pours}, {"timed_out", t.timed_out},
           {"frames", t.frames}, {"preload_frames", t.preload_frames}, {"queries", t.queries}, {"lag_mean", t.lag_mean},
           {"lag_max", t.lag_max}, {"safety", t.safety.to_json()}};
 }
@@ -99,6 +99,7 @@ TrialReport trial_from(const nlohmann::json& j) {
       p.opening_radius_m = q.at("opening_radius_mm").get<double>() / 1000.0;
       t.pours.push_back(p);
     }
+  t.timed_out = j.value("timed_out", false);  // likewise
   t.frames = j.at("frames");
   t.preload_frames = j.at("preload_frames");
   t.queries = j.at("queries");
@@ -145,6 +146,10 @@ sim::GraspSummary DeployReport::grasps() const {
   std::vector<std::vector<sim::GraspAttempt>> per_trial;
   for (const auto& t : trials) per_trial.push_back(t.grasp_attempts);
   return sim::summarize_grasps(per_trial);
+}
+
+int DeployReport::timed_out_trials() const {
+  return static_cast<int>(std::count_if(trials.begin(), trials.end(), [](const TrialReport& t) { return t.timed_out; }));
 }
 
 sim::PourSummary DeployReport::pour_summary() const {
@@ -204,6 +209,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.elapsed_s = j.at("elapsed_s");
     r.grasps_recorded = j.contains("grasps");
     r.pours_recorded = j.contains("pours");
+    r.timeouts_recorded = !j.at("trials").empty() && j.at("trials").front().contains("timed_out");
     for (const auto& t : j.at("trials")) r.trials.push_back(trial_from(t));
     return r;
   } catch (const nlohmann::json::exception& e) {
@@ -288,15 +294,17 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
   for (const DeployReport& r : reports) {
     char buf[512];
     const SafetyCounters& s = r.safety;
+    // Trials the clock ended while the robot still acted: their pending decision went unjudged.
+    const std::string timeouts = r.timeouts_recorded ? "; " + std::to_string(r.timed_out_trials()) + " timed out" : "";
     std::snprintf(buf, sizeof buf,
                   "%s on %s (%d trials, %s tracking): policy %.1f Hz, tracker %.1f Hz, runtime %.1f Hz; lag %.2f frames mean, "
                   "%lld max (%s); safety: %lld clips, %lld/%lld/%lld translation/rotation/gripper limits, %lld NaN holds, "
-                  "%lld watchdog holds\n",
+                  "%lld watchdog holds%s\n",
                   row_name(r).c_str(), r.task.c_str(), r.metrics.trials, r.tracking.c_str(),
                   r.policy_hz, r.tracker_hz, r.runtime_hz, r.lag_mean, static_cast<long long>(r.lag_max), r.lag_fill.c_str(),
                   static_cast<long long>(s.workspace_clips), static_cast<long long>(s.translation_limits),
                   static_cast<long long>(s.rotation_limits), static_cast<long long>(s.gripper_limits),
-                  static_cast<long long>(s.nan_holds), static_cast<long long>(s.watchdog_holds));
+                  static_cast<long long>(s.nan_holds), static_cast<long long>(s.watchdog_holds), timeouts.c_str());
     out += buf;
     const sim::GraspSummary g = r.grasps();
     if (!r.grasps_recorded) continue;

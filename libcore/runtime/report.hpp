@@ -22,6 +22,7 @@ struct TrialReport {
   std::vector<sim::DecisionRecord> decisions;
   std::vector<sim::GraspAttempt> grasp_attempts;  // empty in reports written before they were recorded
   std::vector<sim::PourRecord> pours;             // likewise
+  bool timed_out = false;                         // the time limit ended it while the robot acted (false in older reports)
   int frames = 0, preload_frames = 0;
   int64_t queries = 0;
   double lag_mean = 0;
@@ -57,6 +58,8 @@ struct DeployReport {
   sim::GraspSummary grasps() const;  // over the trials' grasp attempts
   bool pours_recorded = true;        // false for reports written before pours were
   sim::PourSummary pour_summary() const;
+  bool timeouts_recorded = true;     // false for reports written before time-outs were
+  int timed_out_trials() const;
 
   nlohmann::json to_json() const;
   static DeployReport from_json(const nlohmann::json& j);  // throws histpol::Error on a bad report
@@ -68,7 +71,7 @@ DeployReport read_report(const std::filesystem::path& path);
 // One row per report label, one column group per task (in order of first appearance):
 // SR, DA, AL and the accumulated SR at D1..Dn. Cells a policy has no report for show "-".
 std::string format_table(const std::vector<DeployReport>& reports);
-// Rates, lag and safety counters, one line per report, then how the report's grasps missed and,
+// Rates, lag, safety counters and time-outs, one line per report, then how the report's grasps missed and,
 // for tasks that pour or dump, how many pours the containers caught.
 std::string format_runtime_lines(const std::vector<DeployReport>& reports);
 // Whether SR differs from the first report of the same task by more than chance: one line per

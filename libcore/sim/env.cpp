@@ -46,7 +46,9 @@ void SimEnv::reset(uint64_t seed) {
   preload_ = task_->preload_script(world_, rng, opts_.control_hz);
   preload_index_ = 0;
   frame_ = robot_steps_ = idle_steps_ = 0;
-  done_ = false;
+  rest_anchor_ = world_.robot.tcp;
+  rest_anchor_width_ = world_.robot.width_m;
+  done_ = timed_out_ = false;
   last_events_.clear();
   grasp_attempts_.clear();
   pours_.clear();
@@ -72,7 +74,6 @@ void SimEnv::step(const Action& action) {
     return;
   }
   const double dt = 1.0 / opts_.control_hz;
-  const Pose before = world_.robot.tcp;
   const double width_before = world_.robot.width_m;
   const int held_before = world_.robot.held;
   const HandCommand hidden{world_.hand.pose, false, -1, false};
@@ -81,16 +82,27 @@ void SimEnv::step(const Action& action) {
   observe_closing(width_before, held_before, frame_);
   record_pours();
   ++robot_steps_;
-  const bool moved = (world_.robot.tcp.translation() - before.translation()).norm() > 5e-4 ||
-                     rotation_angle(world_.robot.tcp, before) > 2e-3 ||
-                     std::abs(world_.robot.width_m - width_before) > 5e-4;
-  idle_steps_ = moved ? 0 : idle_steps_ + 1;
+  // At rest = still inside a small neighbourhood of where the rest began. Measured against that
+  // anchor rather than step to step, so a policy that jitters in place (each new action chunk
+  // starting a millimetre or two from where the last one led) comes to rest, while one that
+  // creeps on slowly does not.
+  const bool left_rest = (world_.robot.tcp.translation() - rest_anchor_.translation()).norm() > kRestRadiusM ||
+                         rotation_angle(world_.robot.tcp, rest_anchor_) > kRestAngleRad ||
+                         std::abs(world_.robot.width_m - rest_anchor_width_) > kRestWidthM;
+  if (left_rest) {
+    rest_anchor_ = world_.robot.tcp;
+    rest_anchor_width_ = world_.robot.width_m;
+    idle_steps_ = 0;
+  } else {
+    ++idle_steps_;
+  }
   const int frame = frame_;
   ++frame_;
   const double hz = opts_.control_hz;
-  if (action.stop || robot_steps_ >= opts_.max_episode_s * hz ||
-      (opts_.idle_stop_s > 0 && idle_steps_ >= opts_.idle_stop_s * hz))
-    finish(frame);
+  if (action.stop || (opts_.idle_stop_s > 0 && idle_steps_ >= opts_.idle_stop_s * hz))
+    finish(frame, false);
+  else if (robot_steps_ >= opts_.max_episode_s * hz)
+    finish(frame, true);
 }
 
 void SimEnv::dispatch(const std::vector<Event>& events) {
@@ -164,18 +176,23 @@ void SimEnv::record_pours() {
   }
 }
 
-void SimEnv::finish(int frame) {
+void SimEnv::finish(int frame, bool timed_out) {
   end_closing();
   Event stop;
   stop.type = EventType::Stop;
   stop.frame = frame;
+  stop.timed_out = timed_out;
   last_events_.push_back(stop);
-  task_->on_event(stop, world_);
+  // A robot stopped by the clock while still acting (re-trying a grasp, say) did not choose to
+  // stop: the decision it was working towards is left unreached, an execution failure, rather
+  // than judged as "remain idle" (docs/metrics.md).
+  if (!timed_out) task_->on_event(stop, world_);
+  timed_out_ = timed_out;
   done_ = true;
 }
 
 TrialResult SimEnv::result() const {
-  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_};
+  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_, timed_out_};
 }
 
 CameraModel SimEnv::wrist_camera_now() const {

@@ -4,6 +4,7 @@
 //   report the task judge; point_state() / locate_pixel() give ground truth for trackers.
 #pragma once
 
+#include <cmath>
 #include <memory>
 #include <optional>
 #include <string>
@@ -17,6 +18,12 @@
 
 namespace histpol::sim {
 
+// The robot is at rest while its TCP stays within these of where the rest began (and its gripper
+// within kRestWidthM); idle_stop_s at rest ends the trial as the robot's own stop. 5 mm and 3
+// degrees sit above a learned policy's chunk-to-chunk jitter (1.4-2 mm, docs/results.md) and
+// below any reach the tasks need.
+constexpr double kRestRadiusM = 0.005, kRestAngleRad = 3.0 * M_PI / 180.0, kRestWidthM = 0.002;
+
 struct SimOptions {
   std::string task = "add_salt";
   int width = 640, height = 480;       // both cameras
@@ -24,7 +31,7 @@ struct SimOptions {
   DepthNoiseOptions depth_noise;       // off by default
   double control_hz = 10.0;
   double max_episode_s = 150.0;        // the robot phase ends (as a stop) after this long
-  double idle_stop_s = 5.0;            // ... or after this long without moving (0: never)
+  double idle_stop_s = 5.0;            // ... or after this long at rest (0: never; see kRestRadiusM)
   Eigen::Matrix4d T_icam_tcp = default_T_icam_tcp();  // wrist camera hand-eye constant
 };
 
@@ -102,7 +109,7 @@ class SimEnv {
 
  private:
   void dispatch(const std::vector<Event>& events);
-  void finish(int frame);
+  void finish(int frame, bool timed_out);
   // Grasp-attempt bookkeeping after a robot step that started with this gap and held object.
   void observe_closing(double width_before, int held_before, int frame);
   void end_closing();
@@ -124,7 +131,9 @@ class SimEnv {
   std::vector<HandCommand> preload_;
   int preload_index_ = 0;
   int frame_ = 0, robot_steps_ = 0, idle_steps_ = 0;
-  bool done_ = false;
+  Pose rest_anchor_;               // where the current rest began
+  double rest_anchor_width_ = 0;
+  bool done_ = false, timed_out_ = false;
   uint64_t seed_ = 0;
   std::vector<Event> last_events_;
   std::vector<GraspAttempt> grasp_attempts_;

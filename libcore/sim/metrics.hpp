@@ -44,6 +44,7 @@ struct TrialResult {
   bool success = false;
   std::vector<GraspAttempt> grasp_attempts;
   std::vector<PourRecord> pours;
+  bool timed_out = false;  // the time limit ended it while the robot still acted: no final stop was judged
 };
 
 // Pours and dumps over trials: how many the containers caught, and where the spout was.

@@ -98,6 +98,19 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   EXPECT_FALSE(no_pours.pours_recorded);
   EXPECT_TRUE(no_pours.trials[0].pours.empty());
   EXPECT_EQ(format_runtime_lines({no_pours}).find("pours:"), std::string::npos);
+  EXPECT_TRUE(back.timeouts_recorded);
+  EXPECT_NE(format_runtime_lines({back}).find("watchdog holds; 0 timed out\n"), std::string::npos);
+  DeployReport clocked = back;
+  clocked.trials[0].timed_out = true;
+  const DeployReport clocked_back = DeployReport::from_json(clocked.to_json());
+  EXPECT_TRUE(clocked_back.trials[0].timed_out);
+  EXPECT_EQ(clocked_back.timed_out_trials(), 1);
+  EXPECT_NE(format_runtime_lines({clocked_back}).find("; 1 timed out\n"), std::string::npos);
+  nlohmann::json before_timeouts = j;  // written before time-outs were recorded: say nothing
+  for (auto& trial : before_timeouts.at("trials")) trial.erase("timed_out");
+  const DeployReport no_timeouts = DeployReport::from_json(before_timeouts);
+  EXPECT_FALSE(no_timeouts.timeouts_recorded);
+  EXPECT_EQ(format_runtime_lines({no_timeouts}).find("timed out"), std::string::npos);
   nlohmann::json broken = j;
   broken.erase("metrics");
   EXPECT_THROW(DeployReport::from_json(broken), Error);
