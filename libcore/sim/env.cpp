@@ -125,12 +125,11 @@ void SimEnv::observe_closing(double width_before, int held_before, int frame) {
     closing_nearest_m_ = std::numeric_limits<double>::infinity();
   }
   closing_min_width_m_ = world_.robot.width_m;
-  const Pose tcp_inv = world_.robot.tcp.inverse();
   auto measure = [&](int i) {
     const ObjectState& o = world_.object(i);
     closing_->object = i;
     closing_->object_name = o.spec.name;
-    closing_->offset_tcp_m = tcp_inv * (world_.pose(i) * o.shape.grasp_local);
+    closing_->offset_tcp_m = world_.grasp_point_in_tcp(i);
     closing_->yaw_error_deg = o.shape.grasp_any_yaw ? 0.0 : finger_yaw_error_deg(world_.robot.tcp, world_.pose(i));
   };
   if (grasped >= 0) {
@@ -142,7 +141,7 @@ void SimEnv::observe_closing(double width_before, int held_before, int frame) {
   for (int i = 0; i < world_.num_objects(); ++i) {
     const ObjectState& o = world_.object(i);
     if (!o.shape.graspable || !o.visible || world_.held_by_gripper(i)) continue;
-    const double d = (tcp_inv * (world_.pose(i) * o.shape.grasp_local)).norm();
+    const double d = world_.grasp_point_in_tcp(i).norm();
     if (d < closing_nearest_m_) {
       closing_nearest_m_ = d;
       measure(i);

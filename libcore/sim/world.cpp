@@ -92,6 +92,10 @@ Shape shape_of(const ObjectSpec& s) {
       sh.fit_radius = sh.half_x;
       sh.graspable = true, sh.grasp_any_yaw = false;
       sh.grasp_local = Vec3(0.6 * d[0], 0, 0.012);
+      // The handle runs from the blade's back wall (x = 0) to its end (x = d[0]). Grasp points
+      // from 0.35 d[0] to 0.85 d[0], with GraspBox's +-2 cm across the palm, keep the fingers on
+      // the handle, clear of the wall and the end.
+      sh.grasp_half_length = 0.25 * d[0];
       sh.grasp_width = 0.016;
       break;
     case Kind::Toy: {
@@ -205,6 +209,17 @@ double World::support_height_at(const Vec3& p, double fit_radius, int i, int* su
   return best;
 }
 
+Vec3 World::grasp_point_in_tcp(int i) const {
+  const ObjectState& o = objects_[i];
+  const Pose T_tcp_obj = robot.tcp.inverse() * pose(i);
+  const Vec3 centre = T_tcp_obj * o.shape.grasp_local;
+  if (o.shape.grasp_half_length <= 0) return centre;
+  // The handle's axis (local x) in the TCP frame; the TCP origin's foot on it, kept on the segment.
+  const Vec3 axis = T_tcp_obj.linear().col(0);
+  const double along = std::clamp(-centre.dot(axis), -o.shape.grasp_half_length, o.shape.grasp_half_length);
+  return centre + along * axis;
+}
+
 std::vector<Event> World::step(const Action& action, const HandCommand* hand_cmd, double dt, int frame) {
   std::vector<Event> events;
   step_robot(action, dt, frame, events);
@@ -241,12 +256,10 @@ void World::step_robot(const Action& action, double dt, int frame, std::vector<E
     }
   } else if (w < robot.width_m) {
     // An object between the closing fingers attaches once the gap reaches its width.
-    const Pose tcp_inv = robot.tcp.inverse();
     for (int i = 0; i < num_objects(); ++i) {
       const ObjectState& o = objects_[i];
       if (!o.shape.graspable || !o.visible || held_by_gripper(i)) continue;
-      const Vec3 p = tcp_inv * (pose(i) * o.shape.grasp_local);
-      if (!GraspBox::contains(p)) continue;
+      if (!GraspBox::contains(grasp_point_in_tcp(i))) continue;
       if (!o.shape.grasp_any_yaw && finger_alignment(robot.tcp, pose(i)) < std::cos(kGraspMaxYawErrorDeg * M_PI / 180.0))
         continue;
       if (w > o.shape.grasp_width || robot.width_m < o.shape.grasp_width - 0.002) continue;

@@ -27,6 +27,9 @@ struct Shape {
   double rest_z = 0;          // where contents rest, local z
   bool graspable = false;
   Vec3 grasp_local = Vec3::Zero();
+  // A handle: the fingers may hold it anywhere within this of grasp_local along local x, as a
+  // parallel gripper takes a bar at any point of its length (0: one grasp point).
+  double grasp_half_length = 0;
   double grasp_width = 0;     // finger gap when holding it
   bool grasp_any_yaw = true;  // round grasps; else the fingers close along local y
 };
@@ -134,6 +137,9 @@ class World {
   double support_height_at(const Vec3& p, double fit_radius, int exclude, int* support) const;
   // The object `i` rests on (its parent), or -1 for the table.
   int support_of(int i) const { return objects_[i].parent >= 0 ? objects_[i].parent : -1; }
+  // Where the fingers would take `i`, in the TCP frame: its grasp point, or for a handle the point
+  // of its grasp segment nearest the TCP. GraspBox bounds this point.
+  Vec3 grasp_point_in_tcp(int i) const;
 
   RobotState robot;
   HandState hand;

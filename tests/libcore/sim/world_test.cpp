@@ -11,6 +11,7 @@ const ObjectSpec kBigCup{"big", Kind::BigCup, {0.05, 0.058, 0.12, 0.004}, 0xB8BC
 const ObjectSpec kToy{"toy", Kind::Toy, {2, 0.045, 0, 0}, 0xF2C12E, kSpeckle, 3};
 const ObjectSpec kBox{"box", Kind::LidBox, {0.06, 0.075, 0.007, 0}, 0x9C6B3E, kStripes, 4};
 const ObjectSpec kLid{"lid", Kind::Lid, {0.064, 0.01, 0.014, 0.025}, 0x9C6B3E, kStripes, 5};
+const ObjectSpec kShovel{"shovel", Kind::Shovel, {0.16, 0.08, 0.035, 0}, 0xC0C4CC, kMetal, 6};
 
 // Drives the gripper to `tcp` with `width` for enough steps to get there.
 std::vector<Event> drive(World& w, const Pose& tcp, double width, int steps = 30) {
@@ -43,6 +44,39 @@ TEST(World, ObjectBetweenClosingFingersAttaches) {
   EXPECT_NEAR(w.robot.width_m, w.object(toy).shape.grasp_width, 1e-9);  // fingers stop on it
   drive(w, make_pose(g + Vec3(0, 0, 0.15), top_down(0)), 0.0);
   EXPECT_GT(w.pose(toy).translation().z(), 0.1);
+}
+
+// Fingers closing on the shovel's handle `along` metres from its grasp point (towards the end).
+struct HandleGrasp {
+  bool held = false;
+  Vec3 offset_in_tcp = Vec3::Zero();  // the shovel's grasp point, once held
+};
+HandleGrasp grasp_handle_at(double along) {
+  World w;
+  const int shovel = w.add_object(kShovel, make_pose(Vec3(0.45, 0.0, 0), rot_z(0.3)));
+  const Pose T = w.pose(shovel);
+  const Vec3 g = T * (w.object(shovel).shape.grasp_local + Vec3(along, 0, 0));
+  const double yaw = 0.3;  // the handle's heading: fingers close across it
+  drive(w, make_pose(g + Vec3(0, 0, 0.1), top_down(yaw)), 0.05);
+  drive(w, make_pose(g, top_down(yaw)), 0.05);
+  drive(w, make_pose(g, top_down(yaw)), 0.0, 10);
+  HandleGrasp r;
+  r.held = w.robot.held == shovel;
+  r.offset_in_tcp = w.robot.tcp.inverse() * (w.pose(shovel) * w.object(shovel).shape.grasp_local);
+  return r;
+}
+
+TEST(World, AHandleIsTakenAnywhereAlongItsGripLengthAndKeepsWhereItWasHeld) {
+  for (double along : {-0.055, -0.035, 0.0, 0.035, 0.055}) {
+    const HandleGrasp r = grasp_handle_at(along);
+    ASSERT_TRUE(r.held) << along;
+    // Held where the fingers closed: the nominal grasp point sits `along` from the TCP, across the palm.
+    EXPECT_NEAR(std::abs(r.offset_in_tcp.x()), std::abs(along), 1e-6) << along;
+    EXPECT_NEAR(r.offset_in_tcp.y(), 0.0, 1e-6) << along;
+  }
+  // Past the grip length and the fingers' 2 cm (0.04 + 0.02 m), onto the blade or off the end.
+  EXPECT_FALSE(grasp_handle_at(-0.065).held);
+  EXPECT_FALSE(grasp_handle_at(0.065).held);
 }
 
 TEST(World, ClosingFarFromAnObjectGraspsNothing) {
