@@ -115,7 +115,7 @@ void register_deploy(CLI::App& root, CommandList& commands) {
   app->add_option("--max-episode-s", o.max_episode_s,
                   "A trial's robot phase ends after this long (0: twice the longest demonstration, at least 10 s)")
       ->capture_default_str();
-  app->add_option("--idle-stop-s", o.idle_stop_s, "... or after this long at rest (within 5 mm, 3 deg, 2 mm of width of where the rest began)")->capture_default_str();
+  app->add_option("--idle-stop-s", o.idle_stop_s, "... or after this long at rest (within 2 cm, 3 deg, 2 mm of width of where the rest began)")->capture_default_str();
   app->add_option("--compare", a->compare, "Print these reports side by side (Table I layout) and exit")->expected(1, -1);
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the report as JSON");

@@ -19,10 +19,11 @@
 namespace histpol::sim {
 
 // The robot is at rest while its TCP stays within these of where the rest began (and its gripper
-// within kRestWidthM); idle_stop_s at rest ends the trial as the robot's own stop. 5 mm and 3
-// degrees sit above a learned policy's chunk-to-chunk jitter (1.4-2 mm, docs/results.md) and
-// below any reach the tasks need.
-constexpr double kRestRadiusM = 0.005, kRestAngleRad = 3.0 * M_PI / 180.0, kRestWidthM = 0.002;
+// within kRestWidthM); idle_stop_s at rest ends the trial as the robot's own stop. Over the 5 s
+// default, 2 cm is a mean speed of 4 mm/s, a hundredth of the arm's 0.4 m/s: it takes in a
+// learned policy's chunk-to-chunk jitter (1.4-2 mm) and its slow creep at home (2-3 mm/s,
+// docs/results.md), and nothing that reaches for an object.
+constexpr double kRestRadiusM = 0.02, kRestAngleRad = 3.0 * M_PI / 180.0, kRestWidthM = 0.002;
 
 struct SimOptions {
   std::string task = "add_salt";

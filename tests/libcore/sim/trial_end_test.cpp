@@ -37,9 +37,11 @@ TEST(TrialEnd, AJitterInPlaceComesToRestAndIsJudgedAsAStop) {
   env.reset(0);
   const Pose home = env.world().robot.tcp;
   const double width = env.world().robot.width_m;
-  // Each new chunk starts 2 mm from where the last one led: a 4-step sawtooth along x.
+  // Each new chunk starts 2 mm from where the last one led (a 4-step sawtooth along x), and the
+  // whole creeps on at 0.3 mm per step, as the add_salt policies do at home.
   const int steps = run_until_done(
-      env, [&](int k) { return make_pose(home.translation() + Vec3(0.0005 * (k % 4), 0, 0), Mat3(home.linear())); },
+      env,
+      [&](int k) { return make_pose(home.translation() + Vec3(0.0005 * (k % 4) + 0.0003 * k, 0, 0), Mat3(home.linear())); },
       width);
   EXPECT_EQ(steps, 20);  // 2 s at rest, well before the 12 s limit
   const TrialResult r = env.result();
@@ -53,9 +55,9 @@ TEST(TrialEnd, ASlowCreepIsNotRest) {
   SimEnv env(short_trials("add_salt"));
   env.reset(0);
   const Pose home = env.world().robot.tcp;
-  // 1 mm per step: small steps, but 5 mm from where it began after five of them, 12 cm in all.
+  // 3 mm per step (3 cm/s, a slow reach): 2 cm from where it began after seven steps, 36 cm in all.
   const int steps = run_until_done(
-      env, [&](int k) { return make_pose(home.translation() + Vec3(0, 0.001 * k, 0), Mat3(home.linear())); },
+      env, [&](int k) { return make_pose(home.translation() + Vec3(0, 0.003 * k, 0), Mat3(home.linear())); },
       env.world().robot.width_m);
   EXPECT_EQ(steps, 120);
   EXPECT_TRUE(env.result().timed_out);
