@@ -82,10 +82,10 @@ void SimEnv::step(const Action& action) {
   observe_closing(width_before, held_before, frame_);
   record_pours();
   ++robot_steps_;
-  // At rest = still inside a small neighbourhood of where the rest began. Measured against that
-  // anchor rather than step to step, so a policy that jitters in place (each new action chunk
-  // starting a millimetre or two from where the last one led) comes to rest, while one that
-  // creeps on slowly does not.
+  // At rest = still inside a small neighbourhood of where the rest began (kRestRadiusM). Measured
+  // against that anchor rather than step to step, so a policy that jitters in place (each new
+  // action chunk starting a millimetre or two from where the last one led) comes to rest, while
+  // one that reaches for something, however slowly, soon leaves the neighbourhood.
   const bool left_rest = (world_.robot.tcp.translation() - rest_anchor_.translation()).norm() > kRestRadiusM ||
                          rotation_angle(world_.robot.tcp, rest_anchor_) > kRestAngleRad ||
                          std::abs(world_.robot.width_m - rest_anchor_width_) > kRestWidthM;
