@@ -85,7 +85,7 @@ void SimEnv::step(const Action& action) {
   // At rest = still inside a small neighbourhood of where the rest began (kRestRadiusM). Measured
   // against that anchor rather than step to step, so a policy that jitters in place (each new
   // action chunk starting a millimetre or two from where the last one led) comes to rest, while
-  // one that reaches for something, however slowly, soon leaves the neighbourhood.
+  // one that reaches for something (faster than 4 mm/s on average) soon leaves it.
   const bool left_rest = (world_.robot.tcp.translation() - rest_anchor_.translation()).norm() > kRestRadiusM ||
                          rotation_angle(world_.robot.tcp, rest_anchor_) > kRestAngleRad ||
                          std::abs(world_.robot.width_m - rest_anchor_width_) > kRestWidthM;
