@@ -276,7 +276,7 @@ std::string format_table(const std::vector<DeployReport>& reports) {
         if (it != cell.end()) {
           const sim::Metrics& m = it->second->metrics;
           if (c == 0) v = percent(m.sr);
-          else if (c == 1) v = percent(m.da);
+          else if (c == 1) v = m.decisions_made > 0 ? percent(m.da) : "n/a";  // no trial reached a decision
           else if (c == 2) v = fixed2(m.al);
           else if (c - 3 < m.accumulated_sr.size()) v = percent(m.accumulated_sr[c - 3]);
         }

@@ -69,7 +69,8 @@ void write_report(const std::filesystem::path& path, const DeployReport& report)
 DeployReport read_report(const std::filesystem::path& path);
 
 // One row per report label, one column group per task (in order of first appearance):
-// SR, DA, AL and the accumulated SR at D1..Dn. Cells a policy has no report for show "-".
+// SR, DA, AL and the accumulated SR at D1..Dn. Cells a policy has no report for show "-"; DA
+// shows "n/a" when no trial reached a decision.
 std::string format_table(const std::vector<DeployReport>& reports);
 // Rates, lag, safety counters and time-outs, one line per report, then how the report's grasps missed and,
 // for tasks that pour or dump, how many pours the containers caught.

@@ -17,6 +17,7 @@ DeployReport make(const std::string& label, const std::string& task, double sr, 
   r.metrics.trials = 20;
   r.metrics.sr = sr;
   r.metrics.da = da;
+  r.metrics.decisions_made = 40;
   r.metrics.accumulated_sr = acc;
   for (double a : acc) r.metrics.al += a;
   TrialReport t;
@@ -127,6 +128,14 @@ TEST(Report, TablePutsPoliciesInRowsAndTasksInColumns) {
       "ACT     |    20%   36%  0.60   40%   20% |      -     -     -     -     -     -\n"
       "HistACT |    50%   97%  1.45   95%   50% |    95%  100%  2.95  100%  100%   95%\n";
   EXPECT_EQ(table, expected) << table;
+}
+
+TEST(Report, TableSaysWhenNoTrialReachedADecision) {
+  DeployReport never_started = make("ACT", "three_scoop", 0.0, 0.0, {0.0, 0.0, 0.0});
+  never_started.metrics.decisions_made = 0;
+  const std::string table = format_table({never_started, make("HistACT", "three_scoop", 0.34, 0.94, {0.37, 0.34, 0.34})});
+  EXPECT_NE(table.find("ACT     |     0%   n/a  0.00    0%    0%    0%\n"), std::string::npos) << table;
+  EXPECT_NE(table.find("HistACT |    34%   94%  1.05   37%   34%   34%\n"), std::string::npos) << table;
 }
 
 TEST(Report, RuntimeLinesCarryRatesLagAndSafety) {
