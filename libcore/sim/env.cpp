@@ -180,7 +180,6 @@ void SimEnv::finish(int frame, bool timed_out) {
   Event stop;
   stop.type = EventType::Stop;
   stop.frame = frame;
-  stop.timed_out = timed_out;
   last_events_.push_back(stop);
   // A robot stopped by the clock while still acting (re-trying a grasp, say) did not choose to
   // stop: the decision it was working towards is left unreached, an execution failure, rather

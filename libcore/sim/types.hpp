@@ -81,7 +81,6 @@ struct Event {
   int frame = 0;
   bool by_hand = false;  // caused by the simulated human hand (pre-loaded phase)
   Vec3 at = Vec3::Zero();  // Pour / Dump / Spill: where the contents left the tool (world frame)
-  bool timed_out = false;  // Stop: the time limit ended a robot that was still acting
 };
 
 // Ids in rendered id images: 0 static scene (table, floor, wall), 1 + object index, and these.

@@ -51,7 +51,7 @@ TEST(TrialEnd, AJitterInPlaceComesToRestAndIsJudgedAsAStop) {
   EXPECT_FALSE(r.decisions[0].correct);
 }
 
-TEST(TrialEnd, ASlowCreepIsNotRest) {
+TEST(TrialEnd, ASlowReachIsNotRest) {
   SimEnv env(short_trials("add_salt"));
   env.reset(0);
   const Pose home = env.world().robot.tcp;
