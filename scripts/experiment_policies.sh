@@ -148,7 +148,8 @@ for task in $tasks; do
   }
   {
     table "Result 1 (synchronous tracking)" ACT HistACT HistACT-oracle
-    table "Result 2 (tracking lag and random drop)" HistACT-no-drop-sync HistACT-no-drop-async HistACT-drop-async \
+    # HistACT is the drop-trained policy in sync, so it heads the drop rows here too.
+    table "Result 2 (tracking lag and random drop)" HistACT-no-drop-sync HistACT HistACT-no-drop-async HistACT-drop-async \
       "HistACT-no-drop-async+$latency" "HistACT-drop-async+$latency" "HistACT-no-drop-hold-async+$latency"
     table "Result 1, image diffusion policies" DP HistDP
     table "Results 1 and 2, point-cloud policies" RISE HistRISE-no-drop-sync HistRISE-drop-sync \
