@@ -14,6 +14,7 @@
 #        LR (5e-4), SHIFT (image_shift_px, 4),
 #        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
 #        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
+#        WARP (1: with SE3, warp the image with the shift, train.se3_warp_image; default 0),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
 #        (default "act hist_act hist_act_nodrop hist_act_oracle"; also "dp hist_dp rise hist_rise
 #        hist_rise_nodrop", the diffusion policies, trained without random drop except
@@ -34,6 +35,7 @@ trials=${TRIALS:-20}
 lr=${LR:-5e-4}
 shift_px=${SHIFT:-4}
 se3=${SE3:-0}
+warp=$([ "${WARP:-0}" = 1 ] && echo true || echo false)
 threads=${THREADS:-1}
 parallel=${PARALLEL:-2}
 policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
@@ -73,8 +75,8 @@ for task in $tasks; do
   # positions from the object tokens (docs/policies.md, "Augmentation").
   printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s}}\n' "$lr" "$shift_px" "$batch" > "$d/train_config_act.json"
   if [ "$se3" != 0 ]; then
-    printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s, "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0}}\n' \
-      "$lr" "$shift_px" "$batch" "$se3" > "$d/train_config.json"
+    printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s, "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0, "se3_warp_image": %s}}\n' \
+      "$lr" "$shift_px" "$batch" "$se3" "$warp" > "$d/train_config.json"
   else
     cp "$d/train_config_act.json" "$d/train_config.json"
   fi

@@ -91,6 +91,10 @@ struct AugmentOptions {
   bool se3 = false;                      // rotation about z and xy translation (clouds, tracks, actions)
   double max_yaw_rad = 0.5236;           // 30 degrees
   double max_shift_m = 0.1;
+  // Images: warp the image by the homography the SE(3) transform induces on the plane of the
+  // tracked objects (libcore/dataset/image_warp.hpp), so image, tracks and actions agree.
+  // Off, the image stays and the policy must take positions from the tracks.
+  bool se3_warp_image = false;
   // Images: a random translation by up to this many pixels (edges replicated), DrQ-style. It
   // keeps a from-scratch CNN from memorising a few dozen demonstrations pixel by pixel.
   int image_shift_px = 0;

@@ -9,6 +9,7 @@
 #include "libcore/base/error.hpp"
 #include "libcore/base/progress.hpp"
 #include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/image_warp.hpp"
 #include "libcore/dataset/observation.hpp"
 #include "libcore/dataset/rotation6d.hpp"
 #include "libcore/geometry/camera.hpp"
@@ -88,9 +89,18 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     staged.commit();
     const bool is_val = std::find(val.begin(), val.end(), name) != val.end();
     const int64_t samples = std::max<int64_t>(0, T - 1 - ep.meta().robot_start_index);
-    config["episodes"].push_back({{"name", name}, {"frames", T}, {"robot_start_index", ep.meta().robot_start_index},
-                                  {"split", is_val ? "val" : "train"}, {"objects", tracks.objects},
-                                  {"points_per_object", tracks.points_per_object}, {"camera", serial}, {"task", ep.meta().task}});
+    nlohmann::json entry = {{"name", name}, {"frames", T}, {"robot_start_index", ep.meta().robot_start_index},
+                            {"split", is_val ? "val" : "train"}, {"objects", tracks.objects},
+                            {"points_per_object", tracks.points_per_object}, {"camera", serial}, {"task", ep.meta().task}};
+    // The SE(3) augmentation's image warp (train.se3_warp_image) needs the camera at the cached
+    // size. A wrist camera moves with the TCP, so no plane homography describes its view.
+    if (o.obs == "image" && !cam.wrist) {
+      store::CameraInfo cached = cam;
+      cached.K = scale_intrinsics(cam.K, cam.width, cam.height, o.image_width, o.image_height);
+      cached.width = o.image_width, cached.height = o.image_height;
+      entry["image_camera"] = store::to_json(cached);
+    }
+    config["episodes"].push_back(std::move(entry));
     (is_val ? summary.episodes_val : summary.episodes_train)++;
     (is_val ? summary.samples_val : summary.samples_train) += samples;
     summary.frames += T;

@@ -6,7 +6,9 @@
 
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
+#include "formats/store/store_types.hpp"
 #include "libcore/dataset/dataset.hpp"
+#include "libcore/dataset/image_warp.hpp"
 #include "libcore/dataset/observation.hpp"
 #include "libcore/dataset/rotation6d.hpp"
 
@@ -19,6 +21,8 @@ struct TrackDataset::Episode {
   int N = 0, K = 0;
   npy::MappedArray actions, tracks, visible;
   std::optional<npy::MappedArray> images, cloud, cloud_offsets;
+  std::optional<ImageCamera> camera;  // image datasets with a fixed camera (for se3_warp_image)
+  double plane_z = 0;                 // mean height of the tracked points at frame 0
   Episode(const fs::path& dir)
       : actions(dir / "actions.npy"), tracks(dir / "tracks.npy"), visible(dir / "visible.npy") {}
 };
@@ -53,6 +57,12 @@ TrackDataset TrackDataset::open(const fs::path& dir) {
                   ErrorContext{ed.string(), {}, "tracks", "rebuild the dataset with histpol dataset"});
     ep->N = static_cast<int>(ts[0]);
     ep->K = static_cast<int>(ts[1]);
+    if (e.contains("image_camera")) {
+      const store::CameraInfo cam = store::camera_from_json(e.at("image_camera"), (dir / "dataset.json").string());
+      ep->camera = ImageCamera{cam.K, cam.T_base_cam};
+    }
+    const float* xyz = reinterpret_cast<const float*>(ep->tracks.data());
+    for (int64_t p = 0; p < ts[0] * ts[1]; ++p) ep->plane_z += xyz[p * ts[2] * 3 + 2] / static_cast<double>(ts[0] * ts[1]);
     if (d.obs_ == "image") ep->images.emplace(ed / "obs_image.npy");
     else ep->cloud.emplace(ed / "cloud.npy"), ep->cloud_offsets.emplace(ed / "cloud_offsets.npy");
     const int index = static_cast<int>(d.episodes_.size());
@@ -91,7 +101,15 @@ Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, co
       T_aug = back * R * to_center;  // rotate about the workspace centre, then shift
     }
   }
-  Sample s = make_sample(*episodes_[static_cast<size_t>(e)], t, drop, T_aug ? &*T_aug : nullptr);
+  const Episode& episode = *episodes_[static_cast<size_t>(e)];
+  Sample s = make_sample(episode, t, drop, T_aug ? &*T_aug : nullptr);
+  if (T_aug && aug.se3_warp_image && !s.image.empty()) {
+    if (!episode.camera)
+      throw Error("se3_warp_image needs the camera at the cached image size, which this dataset does not record",
+                  ErrorContext{(dir_ / "dataset.json").string(), {}, "episodes[].image_camera",
+                               "rebuild the dataset with this histpol dataset (datasets of wrist cameras cannot warp)"});
+    s.image = warp_image_with_scene_shift(s.image, *episode.camera, *T_aug, episode.plane_z);
+  }
   if (split == Split::kTrain && aug.image_shift_px > 0 && !s.image.empty()) {
     std::uniform_int_distribution<int> shift(-aug.image_shift_px, aug.image_shift_px);
     const int dx = shift(rng), dy = shift(rng);

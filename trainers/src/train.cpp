@@ -43,6 +43,7 @@ nlohmann::json TrainConfig::to_json() const {
           {"se3_augment", se3_augment},
           {"se3_max_shift_m", se3_max_shift_m},
           {"se3_max_yaw_deg", se3_max_yaw_deg},
+          {"se3_warp_image", se3_warp_image},
           {"image_shift_px", image_shift_px}};
 }
 
@@ -77,6 +78,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   get("se3_augment", c.se3_augment);
   get("se3_max_shift_m", c.se3_max_shift_m);
   get("se3_max_yaw_deg", c.se3_max_yaw_deg);
+  get("se3_warp_image", c.se3_warp_image);
   get("image_shift_px", c.image_shift_px);
   auto fail = [&](const std::string& key, const std::string& why) {
     throw Error("training config key '" + key + "' " + why, ErrorContext{where, {}, "train." + key, {}});
@@ -181,6 +183,7 @@ std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const T
   aug.se3 = c.se3_augment;
   aug.max_shift_m = c.se3_max_shift_m;
   aug.max_yaw_rad = c.se3_max_yaw_deg * M_PI / 180.0;
+  aug.se3_warp_image = c.se3_warp_image;
   aug.image_shift_px = c.image_shift_px;
   const int64_t n = ds.size(dataset::Split::kTrain);
   std::vector<dataset::Sample> samples;

@@ -42,6 +42,10 @@ struct TrainConfig {
   bool se3_augment = false;
   double se3_max_shift_m = 0.1;        // RISE: translation U[-0.2, 0.2]; kept inside our workspace
   double se3_max_yaw_deg = 30.0;       // RISE: rotation U[-30, 30] degrees
+  // Image policies: warp the image with the SE(3) transform (the plane homography at the
+  // objects' height), so that it moves with tracks and actions. Off by default: the results of
+  // docs/results.md before 2026-12-22 were trained with the image fixed.
+  bool se3_warp_image = false;
   int image_shift_px = 0;              // image policies: random translation by up to N px
 
   nlohmann::json to_json() const;

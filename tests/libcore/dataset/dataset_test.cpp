@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include "formats/ingest/ingest.hpp"
+#include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/dataset/rotation6d.hpp"
 #include "libcore/perception/track_stage.hpp"
@@ -328,4 +329,60 @@ TEST(Dataset, Se3AugmentationMovesActionsAndTracksConsistently) {
   const Eigen::Vector3d t_plain(plain.tracks[27], plain.tracks[28], plain.tracks[29]);
   const Eigen::Vector3d t_moved(moved.tracks[27], moved.tracks[28], moved.tracks[29]);
   EXPECT_NEAR(t_plain.norm(), t_moved.norm(), 1e-5);
+}
+
+TEST(Dataset, RecordsTheFixedCameraAtTheCachedImageSize) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  const auto& cam = ds.config()["episodes"][0].at("image_camera");
+  EXPECT_EQ(cam.at("width"), 32);
+  EXPECT_EQ(cam.at("height"), 24);
+  EXPECT_EQ(cam.at("mount"), "fixed");
+  // The fixture's 640 x 480 intrinsics, scaled by 1/20.
+  const double fx = cam.at("K")[0][0];
+  EXPECT_GT(fx, 5);
+  EXPECT_LT(fx, 100);
+}
+
+TEST(Dataset, Se3WarpMovesTheImageWithTheSceneAndOnlyWhenAsked) {
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  AugmentOptions aug;
+  aug.se3 = true;
+  aug.max_shift_m = 0.1;
+  aug.random_drop = false;
+  int warped = 0;
+  std::mt19937_64 rng(11);
+  for (int i = 0; i < 10; ++i) {
+    std::mt19937_64 again = rng;
+    const Sample fixed = ds.sample(Split::kTrain, 5, rng, aug);
+    EXPECT_EQ(cv::norm(fixed.image, ds.sample_at(fixed.episode, fixed.frame, 0).image, cv::NORM_INF), 0) << "warp off: image stays";
+    aug.se3_warp_image = true;
+    const Sample moved = ds.sample(Split::kTrain, 5, again, aug);
+    aug.se3_warp_image = false;
+    EXPECT_EQ(moved.actions, fixed.actions) << "the same draw moves the actions alike";
+    EXPECT_EQ(moved.tracks, fixed.tracks);
+    warped += cv::norm(moved.image, fixed.image, cv::NORM_INF) > 0;
+  }
+  EXPECT_GT(warped, 5);
+}
+
+TEST(Dataset, Se3WarpOfADatasetWithoutItsCameraIsRefusedWithTheFix) {
+  const fs::path copy = test::scratch_dir("dataset_nocam");
+  fs::copy(built().dir / "ds", copy / "ds", fs::copy_options::recursive);
+  nlohmann::json config = nlohmann::json::parse(read_file(copy / "ds" / "dataset.json"));
+  for (auto& e : config["episodes"]) e.erase("image_camera");
+  write_file_atomic(copy / "ds" / "dataset.json", config.dump());
+  const TrackDataset ds = TrackDataset::open(copy / "ds");
+  AugmentOptions aug;
+  aug.se3 = true;
+  aug.random_drop = false;
+  std::mt19937_64 rng(1);
+  EXPECT_NO_THROW(ds.sample(Split::kTrain, 5, rng, aug)) << "without the warp the camera is not needed";
+  aug.se3_warp_image = true;
+  try {
+    ds.sample(Split::kTrain, 5, rng, aug);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("image_camera"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("rebuild the dataset"), std::string::npos) << e.what();
+  }
 }
