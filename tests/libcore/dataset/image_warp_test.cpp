@@ -1,6 +1,7 @@
 // The SE(3) augmentation's image warp: the plane homography moves a pixel exactly where the
-// shifted scene point projects, the scaled intrinsics follow cv::resize's pixel centres, and the
-// warp of an image moves its content there.
+// shifted scene point projects, the scaled intrinsics follow cv::resize's pixel centres, the
+// warp of an image moves its content there, and on the simulator's own renders the warped image
+// shows the objects where a render of the shifted scene shows them.
 #include "libcore/dataset/image_warp.hpp"
 
 #include <gtest/gtest.h>
@@ -9,6 +10,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "libcore/base/error.hpp"
+#include "libcore/dataset/observation.hpp"
+#include "libcore/sim/renderer.hpp"
+#include "libcore/sim/task_util.hpp"
+#include "libcore/sim/world.hpp"
 
 using namespace histpol::dataset;
 
@@ -102,4 +107,55 @@ TEST(ImageWarp, WarpedImageShowsTheSpotWhereTheShiftedPointProjects) {
   EXPECT_LT((centre(warped) - centre(image) - (expected - at)).norm(), 0.5);
   EXPECT_GT((expected - at).norm(), 3.0);
   EXPECT_EQ(cv::norm(warp_image_with_scene_shift(image, cam, Eigen::Matrix4d::Identity(), plane_z), image, cv::NORM_INF), 0);
+}
+
+namespace {
+
+// The cached-size mask of object `id` (1-based) in a 640 x 480 render: the share of each
+// small pixel it covers, resized as the dataset resizes colour.
+cv::Mat small_mask(const histpol::sim::World& world, const histpol::sim::CameraModel& cam, uint8_t id) {
+  std::vector<histpol::sim::RenderItem> items, objects;
+  world.render_items(items);
+  for (const auto& item : items)
+    if (item.id >= 1 && item.id < histpol::sim::kHandId) objects.push_back(item);
+  histpol::sim::Renderer renderer;
+  histpol::sim::RenderBuffers out;
+  renderer.render(cam, objects, out);
+  cv::Mat mask, small;
+  cv::Mat(out.ids == id).convertTo(mask, CV_32F, 1.0 / 255);
+  cv::resize(mask, small, {128, 96}, 0, 0, cv::INTER_AREA);
+  return small;
+}
+
+Eigen::Vector2d centroid(const cv::Mat& mask) {
+  const cv::Moments m = cv::moments(mask);
+  return Eigen::Vector2d(m.m10 / m.m00, m.m01 / m.m00);
+}
+
+}  // namespace
+
+TEST(ImageWarp, WarpedRenderMatchesARenderOfTheShiftedScene) {
+  namespace sim = histpol::sim;
+  sim::World world;
+  const int coaster = world.add_object(sim::detail::coaster_spec("coaster", sim::detail::palette(0), 1),
+                                       sim::make_pose(sim::Vec3(0.58, 0.12, 0)));
+  const int toy = world.add_object(sim::detail::toy_spec("toy", 0, sim::detail::palette(3), 2),
+                                   sim::make_pose(sim::Vec3(0.48, -0.10, 0)));
+  const sim::CameraModel cam = sim::default_global_camera(640, 480);
+  const ImageCamera cached{scale_intrinsics(cam.K(), 640, 480, 128, 96), cam.T_base_cam.matrix()};
+  const double plane_z = 0.01;  // the objects' mean height, as the dataset takes it
+  const Eigen::Matrix4d T = scene_shift(0.0, Eigen::Vector3d::Zero(), 0.03, -0.03);  // the recipe's 3 cm
+  const cv::Mat before_coaster = small_mask(world, cam, static_cast<uint8_t>(coaster + 1));
+  const cv::Mat before_toy = small_mask(world, cam, static_cast<uint8_t>(toy + 1));
+  for (const int i : {coaster, toy}) world.object(i).T_parent_obj.translation() += T.topRightCorner<3, 1>();
+  for (const auto& [id, before] : {std::pair{coaster, before_coaster}, std::pair{toy, before_toy}}) {
+    const cv::Mat truth = small_mask(world, cam, static_cast<uint8_t>(id + 1));
+    const cv::Mat warped = warp_image_with_scene_shift(before, cached, T, plane_z);
+    const double moved = (centroid(truth) - centroid(before)).norm();
+    const double residual = (centroid(truth) - centroid(warped)).norm();
+    EXPECT_GT(moved, 2.0) << "3 cm is a few pixels at 128 x 96";
+    // The coaster (8 mm high) lies on the plane; the 5 cm toy reaches 4 cm above it.
+    EXPECT_LT(residual, id == coaster ? 0.15 : 0.25) << "object " << id << " moved " << moved << " px";
+    EXPECT_GT(cv::sum(cv::min(truth, warped))[0] / cv::sum(cv::max(truth, warped))[0], 0.8) << "overlap (soft IoU)";
+  }
 }
