@@ -3,6 +3,8 @@
 
 #include <cstring>
 
+#include "libcore/nn/positional.hpp"
+
 namespace histpol::policy {
 
 ObservationTokens::ObservationTokens(const PolicyConfig& c)
@@ -28,11 +30,25 @@ ObservationTokens::ObservationTokens(const PolicyConfig& c)
   register_module("token_type", token_type);
 }
 
+ag::Tensor object_position_encoding(const ag::Tensor& positions, int64_t d_model) {
+  const int64_t B = positions.size(0), N = positions.size(1), d6 = d_model / 6 * 6;
+  ag::Tensor out = ag::Tensor::zeros({B, N, d_model}, ag::DType::kF32);
+  if (d6 == 0 || B * N == 0) return out;
+  std::vector<double> xyz(static_cast<size_t>(B * N * 3));
+  for (size_t i = 0; i < xyz.size(); ++i) xyz[i] = positions.data<float>()[i];
+  const ag::Tensor enc = nn::sinusoidal_encoding_3d(ag::Tensor::from_values({B * N, 3}, xyz, ag::DType::kF64), d6, kObjectPositionScale);
+  for (int64_t r = 0; r < B * N; ++r)
+    for (int64_t j = 0; j < d6; ++j) out.data<float>()[r * d_model + j] = static_cast<float>(enc.data<double>()[r * d6 + j]);
+  return out;
+}
+
 Var ObservationTokens::object_tokens(const Batch& b) const {
   const int64_t B = b.size, N = config_.num_objects, K = config_.points_per_object;
   Var tracks = b.track_tokens.defined() ? Var(b.track_tokens) : track_encoder->forward(Var(b.track_patches), b.track_mask);  // [B*N*K, td]
   Var objects = track_proj->forward(TrackEncoder::object_tokens(tracks, B, N, K));  // [B, N, d]
   if (object_pos) objects = objects + object_pos->forward(Var(b.object_position));
+  if (object_pos && config_.track.object_position_encoding == "sinusoidal")
+    objects = objects + Var(object_position_encoding(b.object_position, config_.d_model));
   return objects;
 }
 

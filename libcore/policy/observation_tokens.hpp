@@ -19,6 +19,15 @@ struct Tokens {
   ag::Tensor padding;   // [B, L] u8, 1 = padding (undefined: no padding)
 };
 
+// The sinusoidal object-position encoding's unit: positions are normalised to [-1, 1] over the
+// workspace (0.2-0.7 m per axis here), so one unit of 1/100 is 1-3.5 mm and the fastest of its
+// frequencies resolves millimetres, as the reference's voxel-unit encoding does (5 mm voxels).
+inline constexpr double kObjectPositionScale = 100.0;
+
+// [B, N, 3] normalised object positions -> [B, N, d_model]: the 3D sinusoidal encoding in the
+// first d_model / 6 * 6 channels, zeros after (track.object_position_encoding "sinusoidal").
+ag::Tensor object_position_encoding(const ag::Tensor& positions, int64_t d_model);
+
 class ObservationTokens : public nn::Module {
  public:
   explicit ObservationTokens(const PolicyConfig& config);

@@ -37,6 +37,7 @@ nlohmann::json PolicyConfig::to_json() const {
             {"ffn", track.ffn},
             {"history_window", track.history_window},
             {"object_position", track.object_position},
+            {"object_position_encoding", track.object_position_encoding},
             {"lag_fill", track.lag_fill}}},
           {"diffusion_train_steps", diffusion_train_steps},
           {"diffusion_inference_steps", diffusion_inference_steps},
@@ -100,13 +101,15 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   if (j.contains("track")) {
     const auto& t = j.at("track");
     if (!t.is_object()) throw Error("config key 'track' must be an object", ErrorContext{where, {}, "track", {}});
-    reject_unknown(t, {"patch", "dim", "heads", "ffn", "history_window", "object_position", "lag_fill"}, where, "track.");
+    reject_unknown(t, {"patch", "dim", "heads", "ffn", "history_window", "object_position", "object_position_encoding", "lag_fill"},
+                   where, "track.");
     read(t, "patch", c.track.patch, where, "track.");
     read(t, "dim", c.track.dim, where, "track.");
     read(t, "heads", c.track.heads, where, "track.");
     read(t, "ffn", c.track.ffn, where, "track.");
     read(t, "history_window", c.track.history_window, where, "track.");
     read(t, "object_position", c.track.object_position, where, "track.");
+    read(t, "object_position_encoding", c.track.object_position_encoding, where, "track.");
     read(t, "lag_fill", c.track.lag_fill, where, "track.");
   }
   c.validate(where);
@@ -136,6 +139,10 @@ void PolicyConfig::validate(const std::string& where) const {
   if (track.history_window < 0) fail("track.history_window", "must be >= 0 (0 = the full history)");
   if (track.lag_fill != "truncate" && track.lag_fill != "hold")
     fail("track.lag_fill", "must be \"truncate\" or \"hold\" (got '" + track.lag_fill + "')");
+  if (track.object_position_encoding != "linear" && track.object_position_encoding != "sinusoidal")
+    fail("track.object_position_encoding", "must be \"linear\" or \"sinusoidal\" (got '" + track.object_position_encoding + "')");
+  if (track.object_position_encoding == "sinusoidal" && !track.object_position)
+    fail("track.object_position_encoding", "\"sinusoidal\" encodes the object position: it needs track.object_position true");
   if (uses_tracks() && (num_objects < 1 || points_per_object < 1))
     fail("num_objects", "a history-aware policy needs tracks (the dataset has none)");
   if (diffusion_train_steps < 2) fail("diffusion_train_steps", "must be >= 2");

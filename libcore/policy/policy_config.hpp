@@ -15,6 +15,10 @@ struct TrackEncoderConfig {
   int ffn = 128;             // the FFN after the cross-attention
   int history_window = 0;    // > 0: only the last h frames (the fixed-window baseline)
   bool object_position = true;  // add the object's current position to its token (reference 2.2)
+  // How that position enters the token: "linear" (a learned Linear(3 -> d) of the normalised
+  // position) or "sinusoidal" (that plus a fixed 3D sinusoidal encoding of it, as the reference's
+  // SparsePositionalEncoding places objects; kObjectPositionScale sets its unit).
+  std::string object_position_encoding = "linear";
   // The newest frames a lagging tracker has not delivered (and random drop removes in training):
   //   "truncate"  the history ends at the last tracked frame (the paper's and reference's random
   //               drop, 2.4), so its length no longer says how long the episode has run;

@@ -7,6 +7,7 @@
 #include "libcore/nn/init.hpp"
 #include "libcore/optim/optim.hpp"
 #include "libcore/policy/act_policy.hpp"
+#include "libcore/policy/observation_tokens.hpp"
 #include "tests/libcore/policy/policy_fixtures.hpp"
 
 namespace histpol::policy {
@@ -132,6 +133,49 @@ TEST(ActPolicy, WithoutProprioceptionThePredictionIgnoresIt) {
   with.eval();
   EXPECT_NE(with.predict(collate({a}, c, false), 0).to_vector(), with.predict(collate({b}, c, false), 0).to_vector());
   EXPECT_FALSE(PolicyConfig::from_json(policy.config().to_json()).use_proprio);
+}
+
+}  // namespace
+}  // namespace histpol::policy
+
+namespace histpol::policy {
+namespace {
+
+TEST(ObjectPositionEncoding, IsTheSinusoidOfThePositionInHundredthsAndZeroPadded) {
+  const ag::Tensor pos = ag::Tensor::from_values({1, 2, 3}, {0.1, -0.2, 0.3, 0.0, 0.0, 0.0}, ag::DType::kF32);
+  const int64_t d = 32;  // 30 channels encoded (5 per sin/cos pair and axis), 2 zeros
+  const ag::Tensor e = object_position_encoding(pos, d);
+  ASSERT_EQ(e.shape(), (ag::Shape{1, 2, d}));
+  const float* v = e.data<float>();
+  // Channel 0 of the x block: sin(x * 100) at the fastest frequency; channel 1 its cosine.
+  EXPECT_NEAR(v[0], std::sin(0.1 * kObjectPositionScale), 1e-5);
+  EXPECT_NEAR(v[1], std::cos(0.1 * kObjectPositionScale), 1e-5);
+  EXPECT_NEAR(v[10], std::sin(-0.2 * kObjectPositionScale), 1e-5) << "the y block starts at d6 / 3";
+  EXPECT_EQ(v[30], 0.f);
+  EXPECT_EQ(v[31], 0.f);
+  // 1 mm apart (0.004 normalised over a 0.5 m range) gives clearly different codes.
+  const ag::Tensor near = ag::Tensor::from_values({1, 1, 3}, {0.104, -0.2, 0.3}, ag::DType::kF32);
+  EXPECT_GT(std::abs(object_position_encoding(near, d).data<float>()[0] - v[0]), 0.2);
+}
+
+TEST(ObjectPositionEncoding, SinusoidalChangesOnlyTheObjectTokensPrediction) {
+  PolicyConfig linear = small_config("hist-act"), sinusoidal = linear;
+  sinusoidal.track.object_position_encoding = "sinusoidal";
+  dataset::Sample s = ambiguous_sample(linear, 1, 9);
+  s.track_position.assign(s.track_position.size(), 0.3f);
+  nn::manual_seed(5);
+  ActPolicy a(linear);
+  nn::manual_seed(5);
+  ActPolicy b(sinusoidal);
+  a.eval(), b.eval();
+  // Same weights (the encoding has no parameters), so the predictions differ by the encoding alone.
+  const auto pa = a.predict(collate({s}, linear, false), 0).to_vector();
+  const auto pb = b.predict(collate({s}, sinusoidal, false), 0).to_vector();
+  ASSERT_EQ(pa.size(), pb.size());
+  double diff = 0;
+  for (size_t i = 0; i < pa.size(); ++i) diff = std::max(diff, std::abs(static_cast<double>(pa[i]) - pb[i]));
+  EXPECT_GT(diff, 1e-4);
+  EXPECT_EQ(a.named_parameters().size(), b.named_parameters().size());
 }
 
 }  // namespace

@@ -30,6 +30,27 @@ TEST(PolicyConfig, JsonRoundTrip) {
   EXPECT_EQ(PolicyConfig::from_json(old).track.lag_fill, "truncate");
 }
 
+TEST(PolicyConfig, ObjectPositionEncodingRoundTripsDefaultsAndIsChecked) {
+  PolicyConfig c = tracked();
+  c.track.object_position_encoding = "sinusoidal";
+  EXPECT_EQ(PolicyConfig::from_json(c.to_json()).track.object_position_encoding, "sinusoidal");
+  // Bundles written before the key existed encode positions linearly, as they were trained.
+  nlohmann::json old = c.to_json();
+  old["track"].erase("object_position_encoding");
+  EXPECT_EQ(PolicyConfig::from_json(old).track.object_position_encoding, "linear");
+  nlohmann::json bad = c.to_json();
+  bad["track"]["object_position_encoding"] = "fourier";
+  EXPECT_THROW(PolicyConfig::from_json(bad), Error);
+  bad = c.to_json();
+  bad["track"]["object_position"] = false;
+  try {
+    PolicyConfig::from_json(bad, "cfg.json");
+    FAIL() << "sinusoidal without object_position must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("track.object_position_encoding"), std::string::npos) << e.what();
+  }
+}
+
 TEST(PolicyConfig, ErrorsNameTheKey) {
   auto message = [](const nlohmann::json& j) {
     try {
