@@ -4,9 +4,9 @@
 #include <cstring>
 #include <opencv2/core.hpp>
 
+#include "formats/store/store_types.hpp"
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
-#include "formats/store/store_types.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/dataset/image_warp.hpp"
 #include "libcore/dataset/observation.hpp"
