@@ -96,7 +96,7 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     // size. A wrist camera moves with the TCP, so no plane homography describes its view.
     if (o.obs == "image" && !cam.wrist) {
       store::CameraInfo cached = cam;
-      cached.K = scale_intrinsics(cam.K, cam.width, cam.height, o.image_width, o.image_height);
+      cached.K = intrinsics_for_resized_image(cam.K, cam.width, cam.height, o.image_width, o.image_height);
       cached.width = o.image_width, cached.height = o.image_height;
       entry["image_camera"] = store::to_json(cached);
     }

@@ -9,7 +9,7 @@
 
 namespace histpol::dataset {
 
-Eigen::Matrix3d scale_intrinsics(const Eigen::Matrix3d& K, int width0, int height0, int width, int height) {
+Eigen::Matrix3d intrinsics_for_resized_image(const Eigen::Matrix3d& K, int width0, int height0, int width, int height) {
   if (width0 <= 0 || height0 <= 0 || width <= 0 || height <= 0) throw Error("image sizes must be positive");
   const double sx = static_cast<double>(width) / width0, sy = static_cast<double>(height) / height0;
   Eigen::Matrix3d S;

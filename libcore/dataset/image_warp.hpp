@@ -21,7 +21,7 @@ struct ImageCamera {
 
 // K of a `width` x `height` image scaled from one of `width0` x `height0` (pixel centres kept:
 // u' = (u + 0.5) s - 0.5, as cv::resize maps them).
-Eigen::Matrix3d scale_intrinsics(const Eigen::Matrix3d& K, int width0, int height0, int width, int height);
+Eigen::Matrix3d intrinsics_for_resized_image(const Eigen::Matrix3d& K, int width0, int height0, int width, int height);
 
 // The 3x3 homography taking a pixel of a point on the plane z = plane_z (base frame) to the pixel
 // of that point moved by T_aug. T_aug must keep the plane (rotation about z, any translation in

@@ -55,6 +55,25 @@ Tensor sinusoidal_encoding_3d(const Tensor& coords, int64_t dim, double scale) {
   return out;
 }
 
+Tensor sinusoidal_encoding_3d_padded(const std::vector<double>& coords, int64_t dim, double scale, DType dtype) {
+  if (coords.size() % 3 != 0) throw Error("sinusoidal_encoding_3d_padded: coords must hold xyz triples");
+  const int64_t n = static_cast<int64_t>(coords.size() / 3), d6 = dim / 6 * 6;
+  Tensor out = Tensor::zeros({n, dim}, dtype);
+  if (d6 == 0 || n == 0) return out;
+  const Tensor enc = sinusoidal_encoding_3d(Tensor::from_values({n, 3}, coords, DType::kF64), d6, scale);
+  for (int64_t p = 0; p < n; ++p) {
+    for (int64_t j = 0; j < d6; ++j) {
+      const double val = enc.data<double>()[p * d6 + j];
+      if (dtype == DType::kF64) {
+        out.data<double>()[p * dim + j] = val;
+      } else {
+        out.data<float>()[p * dim + j] = static_cast<float>(val);
+      }
+    }
+  }
+  return out;
+}
+
 SinusoidalPositionalEncoding1D::SinusoidalPositionalEncoding1D(int64_t dim, int64_t max_length)
     : table_(sinusoidal_encoding_1d(max_length, dim, default_dtype())) {}
 

@@ -2,6 +2,8 @@
 // positions (the track encoder's temporal encoding, paper Sec. 3) and 3-D over point coordinates.
 #pragma once
 
+#include <vector>
+
 #include "libcore/nn/module.hpp"
 
 namespace histpol::nn {
@@ -14,6 +16,9 @@ Tensor sinusoidal_encoding_1d(int64_t length, int64_t dim, DType dtype = DType::
 // coords [N, 3] -> [N, dim]: dim/3 channels per axis (x, y, z), each a 1-d encoding of that
 // coordinate scaled by `scale` (e.g. 1 / voxel size). dim must be divisible by 6.
 Tensor sinusoidal_encoding_3d(const Tensor& coords, int64_t dim, double scale = 1.0);
+// The same for a model width that need not be divisible by 6: coords holds N xyz triples; the
+// encoding fills the first dim / 6 * 6 channels and the rest are zero. Returns [N, dim] in dtype.
+Tensor sinusoidal_encoding_3d_padded(const std::vector<double>& coords, int64_t dim, double scale, DType dtype);
 
 // Adds the 1-d encoding to x [B, L, d] (a constant; no parameters).
 class SinusoidalPositionalEncoding1D : public Module {

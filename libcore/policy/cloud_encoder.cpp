@@ -118,20 +118,7 @@ std::pair<Var, ag::Tensor> CloudEncoder::forward(const ag::Tensor& cloud, const 
   Var cells = ag::segment_max(h, cell_rows, 0.0);
   const ag::Tensor cell_pad = padding.reshape({B * M, 1});
   // The cell centre's sinusoidal encoding, in voxel units (RISE encodes voxel coordinates).
-  const int64_t d6 = d / 6 * 6;
-  ag::Tensor pos = ag::Tensor::zeros({B * M, d}, dtype);
-  if (d6 > 0) {
-    const ag::Tensor enc = nn::sinusoidal_encoding_3d(ag::Tensor::from_values({B * M, 3}, centres, ag::DType::kF64), d6,
-                                                      1.0 / config_.cloud_voxel_m);
-    for (int64_t i = 0; i < B * M; ++i) {
-      if (padding.data<uint8_t>()[i]) continue;
-      for (int64_t j = 0; j < d6; ++j) {
-        const double v = enc.data<double>()[i * d6 + j];
-        if (dtype == ag::DType::kF64) pos.data<double>()[i * d + j] = v;
-        else pos.data<float>()[i * d + j] = static_cast<float>(v);
-      }
-    }
-  }
+  const ag::Tensor pos = nn::sinusoidal_encoding_3d_padded(centres, d, 1.0 / config_.cloud_voxel_m, dtype);
   Var tokens = proj.forward(cells) + Var(pos);
   tokens = ag::masked_fill(tokens, cell_pad, 0.0);
   return {ag::reshape(tokens, {B, M, d}), padding};

@@ -31,15 +31,10 @@ ObservationTokens::ObservationTokens(const PolicyConfig& c)
 }
 
 ag::Tensor object_position_encoding(const ag::Tensor& positions, int64_t d_model) {
-  const int64_t B = positions.size(0), N = positions.size(1), d6 = d_model / 6 * 6;
-  ag::Tensor out = ag::Tensor::zeros({B, N, d_model}, ag::DType::kF32);
-  if (d6 == 0 || B * N == 0) return out;
+  const int64_t B = positions.size(0), N = positions.size(1);
   std::vector<double> xyz(static_cast<size_t>(B * N * 3));
   for (size_t i = 0; i < xyz.size(); ++i) xyz[i] = positions.data<float>()[i];
-  const ag::Tensor enc = nn::sinusoidal_encoding_3d(ag::Tensor::from_values({B * N, 3}, xyz, ag::DType::kF64), d6, kObjectPositionScale);
-  for (int64_t r = 0; r < B * N; ++r)
-    for (int64_t j = 0; j < d6; ++j) out.data<float>()[r * d_model + j] = static_cast<float>(enc.data<double>()[r * d6 + j]);
-  return out;
+  return nn::sinusoidal_encoding_3d_padded(xyz, d_model, kObjectPositionScale, ag::DType::kF32).reshape({B, N, d_model});
 }
 
 Var ObservationTokens::object_tokens(const Batch& b) const {

@@ -27,7 +27,7 @@ ImageCamera sim_camera(int width, int height) {
   Eigen::Matrix4d T;
   T << 0.0, 0.6660157693088523, -0.7459376616259147, 1.02, 1.0, 0.0, 0.0, 0.0, 0.0, -0.7459376616259147,
       -0.6660157693088523, 0.5, 0, 0, 0, 1;
-  return ImageCamera{scale_intrinsics(K, 640, 480, width, height), T};
+  return ImageCamera{intrinsics_for_resized_image(K, 640, 480, width, height), T};
 }
 
 Eigen::Vector2d project(const ImageCamera& c, const Eigen::Vector3d& p_base) {
@@ -50,7 +50,7 @@ Eigen::Matrix4d scene_shift(double yaw, const Eigen::Vector3d& center, double dx
 TEST(ImageWarp, ScaledIntrinsicsKeepPixelCentres) {
   Eigen::Matrix3d K;
   K << 500, 0, 319.5, 0, 500, 239.5, 0, 0, 1;
-  const Eigen::Matrix3d k = scale_intrinsics(K, 640, 480, 128, 96);
+  const Eigen::Matrix3d k = intrinsics_for_resized_image(K, 640, 480, 128, 96);
   // The full image's centre pixel (319.5, 239.5) is the small image's centre (63.5, 47.5).
   EXPECT_NEAR(k(0, 2), 63.5, 1e-12);
   EXPECT_NEAR(k(1, 2), 47.5, 1e-12);
@@ -59,7 +59,7 @@ TEST(ImageWarp, ScaledIntrinsicsKeepPixelCentres) {
   // Pixel 0's centre in the small image covers full pixels 0..4, whose centre is 2.
   const Eigen::Vector3d ray = K.inverse() * Eigen::Vector3d(2, 2, 1);
   EXPECT_NEAR((k * ray).hnormalized().x(), 0, 1e-12);
-  EXPECT_THROW(scale_intrinsics(K, 0, 480, 128, 96), histpol::Error);
+  EXPECT_THROW(intrinsics_for_resized_image(K, 0, 480, 128, 96), histpol::Error);
 }
 
 TEST(ImageWarp, HomographyMovesPlanePointsWhereTheShiftedPointsProject) {
@@ -142,7 +142,7 @@ TEST(ImageWarp, WarpedRenderMatchesARenderOfTheShiftedScene) {
   const int toy = world.add_object(sim::detail::toy_spec("toy", 0, sim::detail::palette(3), 2),
                                    sim::make_pose(sim::Vec3(0.48, -0.10, 0)));
   const sim::CameraModel cam = sim::default_global_camera(640, 480);
-  const ImageCamera cached{scale_intrinsics(cam.K(), 640, 480, 128, 96), cam.T_base_cam.matrix()};
+  const ImageCamera cached{intrinsics_for_resized_image(cam.K(), 640, 480, 128, 96), cam.T_base_cam.matrix()};
   const double plane_z = 0.01;  // the objects' mean height, as the dataset takes it
   const Eigen::Matrix4d T = scene_shift(0.0, Eigen::Vector3d::Zero(), 0.03, -0.03);  // the recipe's 3 cm
   const cv::Mat before_coaster = small_mask(world, cam, static_cast<uint8_t>(coaster + 1));

@@ -161,5 +161,21 @@ TEST(Positional, SinusoidalValuesAndShapes) {
   EXPECT_THROW(sinusoidal_encoding_3d(coords, 10), Error);
 }
 
+TEST(Positional, PaddedThreeDEncodingFillsTheDivisiblePartAndZerosTheRest) {
+  const std::vector<double> xyz{0.5, -1.0, 2.0, 3.0, 0.25, -0.75};
+  const Tensor exact = sinusoidal_encoding_3d(Tensor::from_values({2, 3}, xyz, DType::kF64), 12, 2.0);
+  const Tensor padded = sinusoidal_encoding_3d_padded(xyz, 16, 2.0, DType::kF32);
+  ASSERT_EQ(padded.shape(), (Shape{2, 16}));
+  EXPECT_EQ(padded.dtype(), DType::kF32);
+  for (int64_t p = 0; p < 2; ++p) {
+    for (int64_t j = 0; j < 12; ++j) EXPECT_FLOAT_EQ(padded.at(p * 16 + j), static_cast<float>(exact.at(p * 12 + j)));
+    for (int64_t j = 12; j < 16; ++j) EXPECT_EQ(padded.at(p * 16 + j), 0.0) << "channel " << j;
+  }
+  // A width below 6 carries no encoding at all, and a ragged coordinate list is refused.
+  const Tensor narrow = sinusoidal_encoding_3d_padded(xyz, 4, 2.0, DType::kF64);
+  for (int64_t i = 0; i < narrow.numel(); ++i) EXPECT_EQ(narrow.at(i), 0.0);
+  EXPECT_THROW(sinusoidal_encoding_3d_padded({1.0, 2.0}, 12, 1.0, DType::kF32), Error);
+}
+
 }  // namespace
 }  // namespace histpol::nn

@@ -112,11 +112,6 @@ TEST(Collate, HoldFillsTheFramesNotTrackedYetWithTheLastTrackedOne) {
   EXPECT_EQ(collate({lagged}, c, false).track_patches.shape(), (ag::Shape{6, 2, 12}));
 }
 
-}  // namespace
-}  // namespace histpol::policy
-
-namespace histpol::policy {
-namespace {
 
 TEST(ActPolicy, WithoutProprioceptionThePredictionIgnoresIt) {
   nn::manual_seed(3);
@@ -135,11 +130,6 @@ TEST(ActPolicy, WithoutProprioceptionThePredictionIgnoresIt) {
   EXPECT_FALSE(PolicyConfig::from_json(policy.config().to_json()).use_proprio);
 }
 
-}  // namespace
-}  // namespace histpol::policy
-
-namespace histpol::policy {
-namespace {
 
 TEST(ObjectPositionEncoding, IsTheSinusoidOfThePositionInHundredthsAndZeroPadded) {
   const ag::Tensor pos = ag::Tensor::from_values({1, 2, 3}, {0.1, -0.2, 0.3, 0.0, 0.0, 0.0}, ag::DType::kF32);
@@ -158,7 +148,7 @@ TEST(ObjectPositionEncoding, IsTheSinusoidOfThePositionInHundredthsAndZeroPadded
   EXPECT_GT(std::abs(object_position_encoding(near, d).data<float>()[0] - v[0]), 0.2);
 }
 
-TEST(ObjectPositionEncoding, SinusoidalChangesOnlyTheObjectTokensPrediction) {
+TEST(ObjectPositionEncoding, SinusoidalAddsNoParametersAndChangesThePrediction) {
   PolicyConfig linear = small_config("hist-act"), sinusoidal = linear;
   sinusoidal.track.object_position_encoding = "sinusoidal";
   dataset::Sample s = ambiguous_sample(linear, 1, 9);
