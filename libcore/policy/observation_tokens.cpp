@@ -26,6 +26,10 @@ ObservationTokens::ObservationTokens(const PolicyConfig& c)
       object_pos = std::make_unique<nn::Linear>(3, c.d_model);
       register_module("object_pos", *object_pos);
     }
+    if (c.track.object_identity) {
+      object_identity = std::make_unique<nn::Embedding>(c.num_objects, c.d_model);
+      register_module("object_identity", *object_identity);
+    }
   }
   register_module("token_type", token_type);
 }
@@ -44,6 +48,7 @@ Var ObservationTokens::object_tokens(const Batch& b) const {
   if (object_pos) objects = objects + object_pos->forward(Var(b.object_position));
   if (object_pos && config_.track.object_position_encoding == "sinusoidal")
     objects = objects + Var(object_position_encoding(b.object_position, config_.d_model));
+  if (object_identity) objects = objects + ag::reshape(object_identity->weight, {1, N, config_.d_model});
   return objects;
 }
 

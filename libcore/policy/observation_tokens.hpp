@@ -40,6 +40,7 @@ class ObservationTokens : public nn::Module {
   std::unique_ptr<CloudEncoder> cloud_encoder;
   std::unique_ptr<TrackEncoder> track_encoder;
   std::unique_ptr<nn::Linear> track_proj, object_pos;
+  std::unique_ptr<nn::Embedding> object_identity;  // one row per object slot (track.object_identity)
   nn::Embedding token_type;  // 0 proprioception, 1 observation, 2 object
 
  private:

@@ -38,6 +38,7 @@ nlohmann::json PolicyConfig::to_json() const {
             {"history_window", track.history_window},
             {"object_position", track.object_position},
             {"object_position_encoding", track.object_position_encoding},
+            {"object_identity", track.object_identity},
             {"lag_fill", track.lag_fill}}},
           {"diffusion_train_steps", diffusion_train_steps},
           {"diffusion_inference_steps", diffusion_inference_steps},
@@ -101,7 +102,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   if (j.contains("track")) {
     const auto& t = j.at("track");
     if (!t.is_object()) throw Error("config key 'track' must be an object", ErrorContext{where, {}, "track", {}});
-    reject_unknown(t, {"patch", "dim", "heads", "ffn", "history_window", "object_position", "object_position_encoding", "lag_fill"},
+    reject_unknown(t, {"patch", "dim", "heads", "ffn", "history_window", "object_position", "object_position_encoding", "object_identity", "lag_fill"},
                    where, "track.");
     read(t, "patch", c.track.patch, where, "track.");
     read(t, "dim", c.track.dim, where, "track.");
@@ -110,6 +111,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
     read(t, "history_window", c.track.history_window, where, "track.");
     read(t, "object_position", c.track.object_position, where, "track.");
     read(t, "object_position_encoding", c.track.object_position_encoding, where, "track.");
+    read(t, "object_identity", c.track.object_identity, where, "track.");
     read(t, "lag_fill", c.track.lag_fill, where, "track.");
   }
   c.validate(where);

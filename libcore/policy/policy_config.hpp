@@ -19,6 +19,11 @@ struct TrackEncoderConfig {
   // position) or "sinusoidal" (that plus a fixed 3D sinusoidal encoding of it, as the reference's
   // SparsePositionalEncoding places objects; kObjectPositionScale sets its unit).
   std::string object_position_encoding = "linear";
+  // Add a learned embedding of the object's slot to its token. Slot i is the i-th object of the
+  // dataset, which every episode and the bundle list by the same names in the same order, so it
+  // names one object everywhere. Off, the tokens are told apart by their content alone, as in the
+  // reference; on swap_hard a toy's token then differs from its coaster's by height only.
+  bool object_identity = false;
   // The newest frames a lagging tracker has not delivered (and random drop removes in training):
   //   "truncate"  the history ends at the last tracked frame (the paper's and reference's random
   //               drop, 2.4), so its length no longer says how long the episode has run;

@@ -168,5 +168,43 @@ TEST(ObjectPositionEncoding, SinusoidalAddsNoParametersAndChangesThePrediction) 
   EXPECT_EQ(a.named_parameters().size(), b.named_parameters().size());
 }
 
+// The sample with objects 0 and 1 trading places in every per-object array.
+dataset::Sample with_objects_swapped(const dataset::Sample& s) {
+  dataset::Sample t = s;
+  const size_t per_point = static_cast<size_t>(s.points_per_object) * s.history, per_pos = static_cast<size_t>(s.points_per_object) * 3;
+  for (size_t i = 0; i < per_point; ++i) {
+    std::swap(t.track_visible[i], t.track_visible[per_point + i]);
+    for (int a = 0; a < 3; ++a) std::swap(t.tracks[i * 3 + a], t.tracks[(per_point + i) * 3 + a]);
+  }
+  for (size_t i = 0; i < per_pos; ++i) std::swap(t.track_position[i], t.track_position[per_pos + i]);
+  return t;
+}
+
+TEST(ObjectIdentity, WithoutItObjectTokensAreAnUnorderedSetWithItTheSlotCounts) {
+  for (const bool identity : {false, true}) {
+    PolicyConfig c = small_config("hist-act");
+    c.track.object_identity = identity;
+    dataset::Sample s = ambiguous_sample(c, 1, 9);
+    for (size_t i = 0; i < s.track_position.size(); ++i) s.track_position[i] = i < s.track_position.size() / 2 ? 0.3f : -0.2f;
+    nn::manual_seed(7);
+    ActPolicy policy(c);
+    policy.eval();
+    bool has_slot_rows = false;
+    for (auto& [name, var] : policy.named_parameters())
+      if (name == "obs.object_identity.weight") has_slot_rows = var->shape() == ag::Shape{c.num_objects, c.d_model};
+    EXPECT_EQ(has_slot_rows, identity) << "one learned row per object slot, named as PyTorch would";
+    const auto a = policy.predict(collate({s}, c, false), 0).to_vector();
+    const auto b = policy.predict(collate({with_objects_swapped(s)}, c, false), 0).to_vector();
+    ASSERT_EQ(a.size(), b.size());
+    double diff = 0;
+    for (size_t i = 0; i < a.size(); ++i) diff = std::max(diff, std::abs(static_cast<double>(a[i]) - b[i]));
+    if (identity) {
+      EXPECT_GT(diff, 1e-4) << "with slot embeddings, which object sits in which slot matters";
+    } else {
+      EXPECT_LT(diff, 1e-5) << "without them, the policy cannot tell the order of its object tokens";
+    }
+  }
+}
+
 }  // namespace
 }  // namespace histpol::policy

@@ -51,6 +51,25 @@ TEST(PolicyConfig, ObjectPositionEncodingRoundTripsDefaultsAndIsChecked) {
   }
 }
 
+TEST(PolicyConfig, ObjectIdentityRoundTripsDefaultsOffAndIsTypeChecked) {
+  PolicyConfig c = tracked();
+  EXPECT_FALSE(c.track.object_identity);
+  c.track.object_identity = true;
+  EXPECT_TRUE(PolicyConfig::from_json(c.to_json()).track.object_identity);
+  // Bundles written before the key existed have no slot embedding, as they were trained.
+  nlohmann::json old = c.to_json();
+  old["track"].erase("object_identity");
+  EXPECT_FALSE(PolicyConfig::from_json(old).track.object_identity);
+  nlohmann::json bad = c.to_json();
+  bad["track"]["object_identity"] = "yes";
+  try {
+    PolicyConfig::from_json(bad, "cfg.json");
+    FAIL() << "a string object_identity must be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("track.object_identity"), std::string::npos) << e.what();
+  }
+}
+
 TEST(PolicyConfig, ErrorsNameTheKey) {
   auto message = [](const nlohmann::json& j) {
     try {
