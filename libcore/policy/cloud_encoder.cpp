@@ -117,7 +117,8 @@ std::pair<Var, ag::Tensor> CloudEncoder::forward(const ag::Tensor& cloud, const 
   // [B*M, d]: the max over each cell's voxels; padding cells (empty segments) are zeros.
   Var cells = ag::segment_max(h, cell_rows, 0.0);
   const ag::Tensor cell_pad = padding.reshape({B * M, 1});
-  // The cell centre's sinusoidal encoding, in voxel units (RISE encodes voxel coordinates).
+  // The cell centre's sinusoidal encoding, in voxel units (RISE encodes voxel coordinates); the
+  // padding cells' rows are zeroed with the tokens below.
   const ag::Tensor pos = nn::sinusoidal_encoding_3d_padded(centres, d, 1.0 / config_.cloud_voxel_m, dtype);
   Var tokens = proj.forward(cells) + Var(pos);
   tokens = ag::masked_fill(tokens, cell_pad, 0.0);
