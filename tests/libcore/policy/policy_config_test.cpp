@@ -1,6 +1,8 @@
 // Policy configs: JSON round trip and errors that name the key.
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include "libcore/base/error.hpp"
 #include "libcore/policy/policy_config.hpp"
 
@@ -12,6 +14,16 @@ PolicyConfig tracked() {
   c.num_objects = 2;
   c.points_per_object = 5;
   return c;
+}
+
+// The error from_json raises for j, or "no error".
+std::string config_error(const nlohmann::json& j) {
+  try {
+    PolicyConfig::from_json(j, "cfg.json");
+  } catch (const Error& e) {
+    return std::string(e.what());
+  }
+  return std::string("no error");
 }
 
 TEST(PolicyConfig, JsonRoundTrip) {
@@ -43,12 +55,8 @@ TEST(PolicyConfig, ObjectPositionEncodingRoundTripsDefaultsAndIsChecked) {
   EXPECT_THROW(PolicyConfig::from_json(bad), Error);
   bad = c.to_json();
   bad["track"]["object_position"] = false;
-  try {
-    PolicyConfig::from_json(bad, "cfg.json");
-    FAIL() << "sinusoidal without object_position must be refused";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("track.object_position_encoding"), std::string::npos) << e.what();
-  }
+  // sinusoidal without object_position must be refused
+  EXPECT_NE(config_error(bad).find("track.object_position_encoding"), std::string::npos) << config_error(bad);
 }
 
 TEST(PolicyConfig, ObjectIdentityRoundTripsDefaultsOffAndIsTypeChecked) {
@@ -62,41 +70,28 @@ TEST(PolicyConfig, ObjectIdentityRoundTripsDefaultsOffAndIsTypeChecked) {
   EXPECT_FALSE(PolicyConfig::from_json(old).track.object_identity);
   nlohmann::json bad = c.to_json();
   bad["track"]["object_identity"] = "yes";
-  try {
-    PolicyConfig::from_json(bad, "cfg.json");
-    FAIL() << "a string object_identity must be refused";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("track.object_identity"), std::string::npos) << e.what();
-  }
+  EXPECT_NE(config_error(bad).find("track.object_identity"), std::string::npos) << config_error(bad);
 }
 
 TEST(PolicyConfig, ErrorsNameTheKey) {
-  auto message = [](const nlohmann::json& j) {
-    try {
-      PolicyConfig::from_json(j, "cfg.json");
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
   nlohmann::json j = tracked().to_json();
   j["d_modle"] = 3;
-  EXPECT_NE(message(j).find("unknown config key 'd_modle'"), std::string::npos) << message(j);
+  EXPECT_NE(config_error(j).find("unknown config key 'd_modle'"), std::string::npos) << config_error(j);
   j = tracked().to_json();
   j["track"]["patch"] = 0;
-  EXPECT_NE(message(j).find("track.patch"), std::string::npos) << message(j);
+  EXPECT_NE(config_error(j).find("track.patch"), std::string::npos) << config_error(j);
   j = tracked().to_json();
   j["heads"] = "four";
-  EXPECT_NE(message(j).find("'heads' has the wrong type"), std::string::npos) << message(j);
+  EXPECT_NE(config_error(j).find("'heads' has the wrong type"), std::string::npos) << config_error(j);
   j = tracked().to_json();
   j["policy"] = "hist-rise";  // an image dataset cannot feed a cloud policy
-  EXPECT_NE(message(j).find("obs"), std::string::npos) << message(j);
+  EXPECT_NE(config_error(j).find("obs"), std::string::npos) << config_error(j);
   j = tracked().to_json();
   j["num_objects"] = 0;  // a history-aware policy needs tracks
-  EXPECT_NE(message(j).find("num_objects"), std::string::npos) << message(j);
+  EXPECT_NE(config_error(j).find("num_objects"), std::string::npos) << config_error(j);
   j = tracked().to_json();
   j["track"]["lag_fill"] = "pad";
-  EXPECT_NE(message(j).find("track.lag_fill"), std::string::npos) << message(j);
+  EXPECT_NE(config_error(j).find("track.lag_fill"), std::string::npos) << config_error(j);
 }
 
 }  // namespace
