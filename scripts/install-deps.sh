@@ -6,7 +6,7 @@ packages=(
   libeigen3-dev libopencv-dev libpcl-dev libceres-dev libsuitesparse-dev libnlopt-dev
   nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev
   libpng-dev zlib1g-dev ffmpeg libavcodec-dev libavformat-dev libswscale-dev libavutil-dev
-  libopenmpi-dev
+  libopenmpi-dev jq
 )
 missing=()
 for p in "${packages[@]}"; do

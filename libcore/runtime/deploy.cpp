@@ -168,6 +168,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
     t.grasp_attempts = result.grasp_attempts;
     t.pours = result.pours;
     t.timed_out = result.timed_out;
+    t.objects_at_start = result.objects_at_start;
     t.frames = static_cast<int>(s.frames);
     t.preload_frames = static_cast<int>(st.preload_frames);
     t.queries = st.queries;

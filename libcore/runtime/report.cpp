@@ -51,10 +51,14 @@ nlohmann::json trial_json(const TrialReport& t) {
                  {"frame", r.frame}});
   nlohmann::json g = nlohmann::json::array();
   for (const auto& a : t.grasp_attempts) {
-    const sim::Vec3 mm = 1000.0 * a.offset_tcp_m;
+    const sim::Vec3 mm = 1000.0 * a.offset_tcp_m, base_mm = 1000.0 * a.offset_base_m;
     g.push_back({{"frame", a.frame}, {"object", a.object}, {"object_name", a.object_name},
-                 {"offset_tcp_mm", {mm.x(), mm.y(), mm.z()}}, {"yaw_error_deg", a.yaw_error_deg}, {"grasped", a.grasped}});
+                 {"offset_tcp_mm", {mm.x(), mm.y(), mm.z()}}, {"offset_base_mm", {base_mm.x(), base_mm.y(), base_mm.z()}},
+                 {"yaw_error_deg", a.yaw_error_deg}, {"grasped", a.grasped}});
   }
+  nlohmann::json layout = nlohmann::json::array();
+  for (const auto& o : t.objects_at_start)
+    layout.push_back({{"name", o.name}, {"position_m", {o.position_m.x(), o.position_m.y(), o.position_m.z()}}});
   nlohmann::json pours = nlohmann::json::array();
   for (const auto& p : t.pours) {
     const sim::Vec3 mm = 1000.0 * p.offset_m;
@@ -62,7 +66,7 @@ nlohmann::json trial_json(const TrialReport& t) {
                      {"offset_mm", {mm.x(), mm.y(), mm.z()}}, {"opening_radius_mm", 1000.0 * p.opening_radius_m}});
   }
   return {{"seed", t.seed}, {"success", t.success}, {"num_decisions", t.num_decisions}, {"decisions", d}, {"grasp_attempts", g},
-          {"pours", pours}, {"timed_out", t.timed_out},
+          {"pours", pours}, {"timed_out", t.timed_out}, {"objects_at_start", layout},
           {"frames", t.frames}, {"preload_frames", t.preload_frames}, {"queries", t.queries}, {"lag_mean", t.lag_mean},
           {"lag_max", t.lag_max}, {"safety", t.safety.to_json()}};
 }
@@ -83,6 +87,10 @@ TrialReport trial_from(const nlohmann::json& j) {
       a.object_name = g.at("object_name");
       const auto mm = g.at("offset_tcp_mm").get<std::array<double, 3>>();
       a.offset_tcp_m = sim::Vec3(mm[0], mm[1], mm[2]) / 1000.0;
+      if (g.contains("offset_base_mm")) {  // absent in reports written before it existed
+        const auto b = g.at("offset_base_mm").get<std::array<double, 3>>();
+        a.offset_base_m = sim::Vec3(b[0], b[1], b[2]) / 1000.0;
+      }
       a.yaw_error_deg = g.at("yaw_error_deg");
       a.grasped = g.at("grasped");
       t.grasp_attempts.push_back(a);
@@ -100,6 +108,11 @@ TrialReport trial_from(const nlohmann::json& j) {
       t.pours.push_back(p);
     }
   t.timed_out = j.value("timed_out", false);  // likewise
+  if (j.contains("objects_at_start"))           // likewise
+    for (const auto& o : j.at("objects_at_start")) {
+      const auto p = o.at("position_m").get<std::array<double, 3>>();
+      t.objects_at_start.push_back({o.at("name").get<std::string>(), sim::Vec3(p[0], p[1], p[2])});
+    }
   t.frames = j.at("frames");
   t.preload_frames = j.at("preload_frames");
   t.queries = j.at("queries");

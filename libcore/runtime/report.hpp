@@ -23,6 +23,7 @@ struct TrialReport {
   std::vector<sim::GraspAttempt> grasp_attempts;  // empty in reports written before they were recorded
   std::vector<sim::PourRecord> pours;             // likewise
   bool timed_out = false;                         // the time limit ended it while the robot acted (false in older reports)
+  std::vector<sim::ObjectPlacement> objects_at_start;  // the layout the robot started on (empty in older reports)
   int frames = 0, preload_frames = 0;
   int64_t queries = 0;
   double lag_mean = 0;

@@ -52,6 +52,7 @@ void SimEnv::reset(uint64_t seed) {
   last_events_.clear();
   grasp_attempts_.clear();
   pours_.clear();
+  objects_at_start_.clear();
   closing_.reset();
   cache_frame_ = -1;
 }
@@ -73,6 +74,7 @@ void SimEnv::step(const Action& action) {
     step_preload();
     return;
   }
+  if (robot_steps_ == 0) record_objects_at_start();
   const double dt = 1.0 / opts_.control_hz;
   const double width_before = world_.robot.width_m;
   const int held_before = world_.robot.held;
@@ -130,6 +132,7 @@ void SimEnv::observe_closing(double width_before, int held_before, int frame) {
     closing_->object = i;
     closing_->object_name = o.spec.name;
     closing_->offset_tcp_m = world_.grasp_point_in_tcp(i);
+    closing_->offset_base_m = world_.robot.tcp.linear() * closing_->offset_tcp_m;
     closing_->yaw_error_deg = o.shape.grasp_any_yaw ? 0.0 : finger_yaw_error_deg(world_.robot.tcp, world_.pose(i));
   };
   if (grasped >= 0) {
@@ -147,6 +150,12 @@ void SimEnv::observe_closing(double width_before, int held_before, int frame) {
       measure(i);
     }
   }
+}
+
+void SimEnv::record_objects_at_start() {
+  objects_at_start_.clear();
+  for (int i = 0; i < world_.num_objects(); ++i)
+    objects_at_start_.push_back({world_.object(i).spec.name, world_.pose(i).translation()});
 }
 
 void SimEnv::end_closing() {
@@ -190,7 +199,8 @@ void SimEnv::finish(int frame, bool timed_out) {
 }
 
 TrialResult SimEnv::result() const {
-  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_, timed_out_};
+  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_, timed_out_,
+          objects_at_start_};
 }
 
 CameraModel SimEnv::wrist_camera_now() const {

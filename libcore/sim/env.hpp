@@ -114,6 +114,7 @@ class SimEnv {
   // Grasp-attempt bookkeeping after a robot step that started with this gap and held object.
   void observe_closing(double width_before, int held_before, int frame);
   void end_closing();
+  void record_objects_at_start();  // on the robot's first step
   // Pours and dumps among the last step's events, measured against the nearest container.
   void record_pours();
   // Frame buffers reused across observe() calls unless a caller still holds them.
@@ -139,6 +140,7 @@ class SimEnv {
   std::vector<Event> last_events_;
   std::vector<GraspAttempt> grasp_attempts_;
   std::vector<PourRecord> pours_;
+  std::vector<ObjectPlacement> objects_at_start_;
   std::optional<GraspAttempt> closing_;  // the closing in progress
   double closing_nearest_m_ = 0, closing_min_width_m_ = 0;
   std::vector<Slot> slots_;

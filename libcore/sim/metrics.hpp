@@ -21,6 +21,7 @@ struct GraspAttempt {
   int object = -1;                   // the nearest graspable object (-1: there was none)
   std::string object_name;
   Vec3 offset_tcp_m = Vec3::Zero();  // its grasp point in the TCP frame
+  Vec3 offset_base_m = Vec3::Zero(); // the same vector (TCP to grasp point) in base axes: table directions
   double yaw_error_deg = 0;          // fingers against its axis (0 for round grasps)
   bool grasped = false;
 };
@@ -38,6 +39,13 @@ struct PourRecord {
   double opening_radius_m = 0;      // its opening: a spout farther from the axis misses
 };
 
+// Where an object stood when the robot's phase began (after any pre-loaded frames): the layout a
+// trial's decisions were made on, so a report can be read against the scene without re-recording it.
+struct ObjectPlacement {
+  std::string name;
+  Vec3 position_m = Vec3::Zero();  // object frame origin, base frame
+};
+
 struct TrialResult {
   int num_decisions = 0;                 // n of D1..Dn for the task
   std::vector<DecisionRecord> decisions;  // in order; scoring stops at the first wrong one
@@ -45,6 +53,7 @@ struct TrialResult {
   std::vector<GraspAttempt> grasp_attempts;
   std::vector<PourRecord> pours;
   bool timed_out = false;  // the time limit ended it while the robot still acted: no final stop was judged
+  std::vector<ObjectPlacement> objects_at_start;  // every object, in the world's order
 };
 
 // Pours and dumps over trials: how many the containers caught, and where the spout was.

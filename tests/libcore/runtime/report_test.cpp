@@ -30,6 +30,7 @@ DeployReport make(const std::string& label, const std::string& task, double sr, 
   miss.object = 1;
   miss.object_name = "salt_bottle";
   miss.offset_tcp_m = sim::Vec3(0.025, -0.004, 0.01);
+  miss.offset_base_m = sim::Vec3(-0.025, -0.004, -0.01);  // top-down, yaw 180 degrees
   sim::GraspAttempt grasp = miss;
   grasp.frame = 40;
   grasp.offset_tcp_m = sim::Vec3(0.002, 0, 0);
@@ -43,11 +44,34 @@ DeployReport make(const std::string& label, const std::string& task, double sr, 
   pour.opening_radius_m = 0.039;
   t.pours = {pour};
   t.safety.workspace_clips = 3;
+  t.objects_at_start = {{"bowl", sim::Vec3(0.45, 0.1, 0.0)}, {"salt_bottle", sim::Vec3(0.35, -0.12, 0.0)}};
   r.trials.push_back(t);
   r.safety.workspace_clips = 3;
   r.lag_mean = 3.5;
   r.lag_max = 7;
   return r;
+}
+
+TEST(Report, TrialsKeepTheirStartingLayoutAndTheGraspOffsetInBaseAxes) {
+  const DeployReport r = make("HistACT", "add_salt", 0.5, 0.97, {0.95, 0.5});
+  const nlohmann::json j = r.to_json();
+  const nlohmann::json& trial = j.at("trials").at(0);
+  ASSERT_EQ(trial.at("objects_at_start").size(), 2u);
+  EXPECT_EQ(trial.at("objects_at_start")[1].at("name"), "salt_bottle");
+  EXPECT_NEAR(trial.at("objects_at_start")[1].at("position_m")[1].get<double>(), -0.12, 1e-12);
+  EXPECT_NEAR(trial.at("grasp_attempts")[0].at("offset_base_mm")[0].get<double>(), -25.0, 1e-9);
+  const DeployReport back = DeployReport::from_json(j);
+  ASSERT_EQ(back.trials[0].objects_at_start.size(), 2u);
+  EXPECT_EQ(back.trials[0].objects_at_start[0].name, "bowl");
+  EXPECT_NEAR(back.trials[0].objects_at_start[0].position_m.x(), 0.45, 1e-12);
+  EXPECT_NEAR(back.trials[0].grasp_attempts[0].offset_base_m.z(), -0.01, 1e-12);
+  nlohmann::json old = j;  // written before either was recorded: an empty layout, zero offsets
+  old.at("trials").at(0).erase("objects_at_start");
+  for (auto& g : old.at("trials").at(0).at("grasp_attempts")) g.erase("offset_base_mm");
+  const DeployReport old_back = DeployReport::from_json(old);
+  EXPECT_TRUE(old_back.trials[0].objects_at_start.empty());
+  EXPECT_EQ(old_back.trials[0].grasp_attempts[0].offset_base_m, sim::Vec3::Zero());
+  EXPECT_NEAR(old_back.trials[0].grasp_attempts[0].offset_tcp_m.x(), 0.025, 1e-12);
 }
 
 TEST(Report, JsonRoundTripKeepsEveryField) {

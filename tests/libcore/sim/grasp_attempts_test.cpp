@@ -62,8 +62,26 @@ TEST(GraspAttempts, AClosingBesideTheBottleIsAMissWithItsOffsetInTheTcpFrame) {
   EXPECT_NEAR(miss.offset_tcp_m.y(), 0.0, 1e-3);
   EXPECT_NEAR(miss.offset_tcp_m.z(), 0.0, 1e-3);
   EXPECT_FALSE(GraspBox::contains(miss.offset_tcp_m));
+  // In base axes: from the TCP (3 cm along its x beside the grasp point) back to the grasp point.
+  EXPECT_LT((miss.offset_base_m - (-0.03) * above.linear().col(0)).norm(), 1e-3);
   EXPECT_TRUE(r.grasp_attempts[1].grasped);
   EXPECT_LT(r.grasp_attempts[1].offset_tcp_m.norm(), 1e-3);
+}
+
+TEST(GraspAttempts, TheTrialKeepsTheLayoutTheRobotStartedOn) {
+  SaltScene s(0);
+  const Vec3 bottle_at_start = s.env.world().pose(s.bottle).translation();
+  EXPECT_TRUE(s.env.result().objects_at_start.empty());  // nothing before the robot's first step
+  drive(s.env, make_pose(s.grasp_point, top_down(0)), 0.08, 40);
+  ASSERT_LT(s.env.world().object(s.bottle).parent, 0);  // on the table: its pose is its base pose
+  s.env.mutable_world().object(s.bottle).T_parent_obj.translation() += Vec3(0.1, 0, 0);  // moved by hand
+  drive(s.env, make_pose(s.grasp_point, top_down(0)), 0.08, 5);
+  const TrialResult r = s.env.result();
+  ASSERT_EQ(r.objects_at_start.size(), static_cast<size_t>(s.env.world().num_objects()));
+  EXPECT_EQ(r.objects_at_start[s.bottle].name, "salt_bottle");
+  EXPECT_LT((r.objects_at_start[s.bottle].position_m - bottle_at_start).norm(), 1e-12);  // not where it was moved
+  s.env.reset(1);
+  EXPECT_TRUE(s.env.result().objects_at_start.empty());
 }
 
 TEST(GraspAttempts, ClosingOnlyPartwayIsNotAnAttempt) {
