@@ -22,8 +22,8 @@ for f in "$@"; do
     echo "$f: not a swap_hard deploy report (histpol deploy --robot sim:swap_hard --report FILE)" >&2
     exit 1
   fi
-  if ! jq -e '.trials | length > 0 and all(has("objects_at_start"))' "$f" >/dev/null; then
-    echo "$f: its trials have no objects_at_start (written before 2026-12-22); deploy the bundle again with this histpol" >&2
+  if ! jq -e '.trials | length > 0 and all((.objects_at_start // []) | map(select(.name | startswith("toy"))) | length == 2)' "$f" >/dev/null; then
+    echo "$f: its trials have no objects_at_start with two toys (reports written before 2026-12-22 lack it); deploy the bundle again with this histpol" >&2
     exit 1
   fi
 done

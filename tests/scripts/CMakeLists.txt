@@ -1,0 +1,1 @@
+histpol_add_test(NAME scripts_test SOURCES swap_hard_first_reach_test.cpp LIBS histpol_runtime histpol_base)
