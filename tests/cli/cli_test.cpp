@@ -1,40 +1,21 @@
 // The executable's contract: --version, help, usage errors exit 2 with usage on stderr,
 // runtime failures exit 1 with one clear message, and the ingest -> validate -> inspect chain.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
 #include "libcore/base/atomic_file.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/scratch.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
+using Result = histpol::test::CommandResult;
 
-Result run(const std::string& args) {
-  static int counter = 0;
-  const fs::path err_file = histpol::test::scratch_root() / ("cli_err_" + std::to_string(counter++));
-  const std::string cmd = std::string(HISTPOL_BINARY_DIR) + "/bin/histpol " + args + " 2>" + err_file.string();
-  Result r;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.err = histpol::read_file(err_file);
-  fs::remove(err_file);
-  return r;
-}
+Result run(const std::string& args) { return histpol::test::run_command(std::string(HISTPOL_BINARY_DIR) + "/bin/histpol " + args); }
 
 fs::path scratch(const std::string& name) { return histpol::test::scratch_dir("cli_" + name); }
 

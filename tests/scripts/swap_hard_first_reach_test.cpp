@@ -1,15 +1,12 @@
 // scripts/swap_hard_first_reach.sh: the margin table of docs/results.md, computed from a deploy
 // report written by runtime::write_report, on trials whose layout and reach are set by hand.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <string>
 
-#include "libcore/base/atomic_file.hpp"
 #include "libcore/runtime/report.hpp"
+#include "tests/support/run_command.hpp"
 #include "tests/support/scratch.hpp"
 
 namespace histpol::runtime {
@@ -17,24 +14,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int code = -1;
-  std::string out, err;
-};
-
-Result run_script(const fs::path& report) {
-  const fs::path err_file = test::scratch_root() / "first_reach_err";
-  const std::string cmd = "bash " + std::string(HISTPOL_SOURCE_DIR) + "/scripts/swap_hard_first_reach.sh " +
-                          report.string() + " 2>" + err_file.string();
-  Result r;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.err = read_file(err_file);
-  return r;
+test::CommandResult run_script(const fs::path& report) {
+  return test::run_command("bash " + std::string(HISTPOL_SOURCE_DIR) + "/scripts/swap_hard_first_reach.sh " + report.string());
 }
 
 // Two toys and a coaster; the corner is at (0.30, -0.30).
@@ -79,7 +60,7 @@ DeployReport swap_report() {
 TEST(SwapHardFirstReach, TabulatesTheFirstAttemptByMargin) {
   const fs::path path = test::scratch_path("first_reach.json");
   write_report(path, swap_report());
-  const Result r = run_script(path);
+  const test::CommandResult r = run_script(path);
   ASSERT_EQ(r.code, 0) << r.err << "\n(jq is installed by scripts/install-deps.sh)";
   EXPECT_NE(r.out.find("| 0–0.1 | 2 | 1 (50 %) | 1 | – |"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("| 0.1–0.15 | 0 | 0 (0 %) | 0 | – |"), std::string::npos) << r.out;
@@ -92,14 +73,14 @@ TEST(SwapHardFirstReach, RefusesOtherTasksAndReportsWithoutALayout) {
   salt.task = "add_salt";
   const fs::path salt_path = test::scratch_path("first_reach_salt.json");
   write_report(salt_path, salt);
-  const Result wrong_task = run_script(salt_path);
+  const test::CommandResult wrong_task = run_script(salt_path);
   EXPECT_EQ(wrong_task.code, 1);
   EXPECT_NE(wrong_task.err.find("not a swap_hard deploy report"), std::string::npos) << wrong_task.err;
   DeployReport old = swap_report();
   for (TrialReport& t : old.trials) t.objects_at_start.clear();
   const fs::path old_path = test::scratch_path("first_reach_old.json");
   write_report(old_path, old);
-  const Result no_layout = run_script(old_path);
+  const test::CommandResult no_layout = run_script(old_path);
   EXPECT_EQ(no_layout.code, 1);
   EXPECT_NE(no_layout.err.find("no objects_at_start"), std::string::npos) << no_layout.err;
 }
