@@ -125,6 +125,7 @@ void SimEnv::observe_closing(double width_before, int held_before, int frame) {
     closing_ = GraspAttempt{};
     closing_->frame = frame;
     closing_nearest_m_ = std::numeric_limits<double>::infinity();
+    closing_start_width_m_ = width_before;
   }
   closing_min_width_m_ = world_.robot.width_m;
   auto measure = [&](int i) {
@@ -159,10 +160,16 @@ void SimEnv::record_objects_at_start() {
 }
 
 void SimEnv::end_closing() {
-  // A closing that never narrowed past the object's width was pre-shaping the hand, not a grasp.
-  if (closing_ && (closing_->grasped ||
-                   (closing_->object >= 0 && closing_min_width_m_ < world_.object(closing_->object).shape.grasp_width)))
-    grasp_attempts_.push_back(*closing_);
+  // An attempt is a closing that could have taken its object: one that never narrowed past the
+  // object's width was pre-shaping the hand, and one that began already inside it (a gripper left
+  // half shut after a miss, drifting) closed on nothing; it could not have grasped (World::step).
+  if (closing_) {
+    const auto could_take = [&](int i) {
+      const double width = world_.object(i).shape.grasp_width;
+      return closing_min_width_m_ < width && closing_start_width_m_ >= width - kGraspWidthToleranceM;
+    };
+    if (closing_->grasped || (closing_->object >= 0 && could_take(closing_->object))) grasp_attempts_.push_back(*closing_);
+  }
   closing_.reset();
 }
 

@@ -142,7 +142,7 @@ class SimEnv {
   std::vector<PourRecord> pours_;
   std::vector<ObjectPlacement> objects_at_start_;
   std::optional<GraspAttempt> closing_;  // the closing in progress
-  double closing_nearest_m_ = 0, closing_min_width_m_ = 0;
+  double closing_nearest_m_ = 0, closing_min_width_m_ = 0, closing_start_width_m_ = 0;
   std::vector<Slot> slots_;
   int cache_frame_ = -1;  // frame whose global render is in slots_[0]
 };

@@ -262,7 +262,7 @@ void World::step_robot(const Action& action, double dt, int frame, std::vector<E
       if (!GraspBox::contains(grasp_point_in_tcp(i))) continue;
       if (!o.shape.grasp_any_yaw && finger_alignment(robot.tcp, pose(i)) < std::cos(kGraspMaxYawErrorDeg * M_PI / 180.0))
         continue;
-      if (w > o.shape.grasp_width || robot.width_m < o.shape.grasp_width - 0.002) continue;
+      if (w > o.shape.grasp_width || robot.width_m < o.shape.grasp_width - kGraspWidthToleranceM) continue;
       const int former = o.parent;
       w = o.shape.grasp_width;
       objects_[i].falling = false;

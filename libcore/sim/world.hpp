@@ -106,6 +106,9 @@ struct GraspBox {
 };
 // Fingers must close across a non-round object's local y axis within this angle.
 constexpr double kGraspMaxYawErrorDeg = 25.0;
+// A closing takes an object in the step its gap reaches the object's grasp width, from a gap at
+// most this much narrower: fingers already well inside that width close on nothing.
+constexpr double kGraspWidthToleranceM = 0.002;
 // |cos| of the angle between the fingers' closing axis (TCP y) and the object's local y axis.
 double finger_alignment(const Pose& tcp, const Pose& T_base_obj);
 // That angle folded to [0, 90] degrees (the fingers are symmetric).

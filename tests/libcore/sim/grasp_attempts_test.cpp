@@ -96,6 +96,24 @@ TEST(GraspAttempts, ClosingOnlyPartwayIsNotAnAttempt) {
   EXPECT_NEAR(attempts[0].offset_tcp_m.z(), 0.1, 1e-3);  // TCP z points down, out of the tool
 }
 
+TEST(GraspAttempts, AClosingThatBeginsInsideTheObjectsWidthIsNotAnAttempt) {
+  SaltScene s(0);
+  const double bottle_width = s.env.world().object(s.bottle).shape.grasp_width;
+  const Pose above = make_pose(s.grasp_point + Vec3(0, 0, 0.1), top_down(0));
+  drive(s.env, above, 0.08, 30);
+  drive(s.env, above, 0.0, 15);  // a miss in the air: an attempt
+  ASSERT_EQ(s.env.result().grasp_attempts.size(), 1u);
+  // Half open, well inside the bottle's width, and shut again: the fingers cannot take it from
+  // there (a grasp needs the gap to reach the width from at most kGraspWidthToleranceM inside).
+  drive(s.env, above, bottle_width - 0.01, 15);
+  drive(s.env, above, 0.0, 15);
+  EXPECT_EQ(s.env.result().grasp_attempts.size(), 1u);
+  // Opened past the width, the next closing is an attempt again.
+  drive(s.env, above, bottle_width + 0.005, 15);
+  drive(s.env, above, 0.0, 15);
+  EXPECT_EQ(s.env.result().grasp_attempts.size(), 2u);
+}
+
 TEST(GraspAttempts, SummaryMeasuresTheFirstAttemptOfEachTrial) {
   auto attempt = [](double x, double y, double z, bool grasped, double yaw = 0) {
     GraspAttempt a;
