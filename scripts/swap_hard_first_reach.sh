@@ -18,14 +18,15 @@ if [ $# -eq 0 ]; then
   exit 2
 fi
 for f in "$@"; do
-  if ! jq -e '.format == "histpol-deploy-report" and .task == "swap_hard"' "$f" >/dev/null 2>&1; then
-    echo "$f: not a swap_hard deploy report (histpol deploy --robot sim:swap_hard --report FILE)" >&2
-    exit 1
-  fi
-  if ! jq -e '.trials | length > 0 and all((.objects_at_start // []) | map(select(.name | startswith("toy"))) | length == 2)' "$f" >/dev/null; then
-    echo "$f: its trials have no objects_at_start with two toys (reports written before 2026-12-22 lack it); deploy the bundle again with this histpol" >&2
-    exit 1
-  fi
+  # One pass per file: what, if anything, makes it unusable.
+  problem=$(jq -r 'if .format != "histpol-deploy-report" or .task != "swap_hard" then "task"
+                   elif (.trials | length > 0 and all((.objects_at_start // []) | map(select(.name | startswith("toy"))) | length == 2)) | not then "layout"
+                   else "ok" end' "$f" 2>/dev/null || true)
+  case "$problem" in
+    ok) ;;
+    layout) echo "$f: its trials have no objects_at_start with two toys (reports written before 2026-12-22 lack it); deploy the bundle again with this histpol" >&2; exit 1 ;;
+    *) echo "$f: not a swap_hard deploy report (histpol deploy --robot sim:swap_hard --report FILE)" >&2; exit 1 ;;
+  esac
 done
 jq -r -s '
   def dist_to_corner: ((.[0] - 0.30) * (.[0] - 0.30) + (.[1] + 0.30) * (.[1] + 0.30)) | sqrt;
