@@ -23,6 +23,7 @@ struct DeployArgs {
   std::string tracking = "sync";
   std::string ensemble = "act";
   std::string lag_fill;  // empty: the bundle's
+  std::string act_latent;  // empty: the bundle's
   int inference_every = 0;  // 0: 4, or 1 for --scripted expert
   int width = 640, height = 480;  // --scripted: the rendered camera (bundles carry theirs)
   std::vector<std::string> compare;
@@ -40,7 +41,7 @@ int usage(const DeployArgs& a, const std::string& message) {
 std::unique_ptr<runtime::ChunkPolicy> make_policy(const DeployArgs& a) {
   if (a.scripted == "expert")
     return std::make_unique<runtime::ExpertChunkPolicy>(runtime::expert_policy_spec(a.options.task, a.width, a.height));
-  return runtime::load_bundle_policy(a.bundle, a.lag_fill);
+  return runtime::load_bundle_policy(a.bundle, a.lag_fill, a.act_latent);
 }
 
 int run_compare(const DeployArgs& a) {
@@ -97,6 +98,9 @@ void register_deploy(CLI::App& root, CommandList& commands) {
       ->check(CLI::Range(1, 1000))->capture_default_str();
   app->add_option("--lag-fill", a->lag_fill, "Frames not tracked yet: truncate the history, or hold the last tracked frame (default: the bundle's)")
       ->check(CLI::IsMember({"truncate", "hold"}));
+  app->add_option("--act-latent", a->act_latent,
+                  "ACT's CVAE latent at inference: zero (ACT's), or sample one per trial (default: the bundle's)")
+      ->check(CLI::IsMember({"zero", "sample"}));
   app->add_option("--track-latency", o.runtime.tracking.latency_frames, "Async: extra frames before a batch is published")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   app->add_option("--inference-every", a->inference_every, "Query the policy every N steps (default 4; 1 with --scripted)")

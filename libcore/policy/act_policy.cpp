@@ -1,9 +1,59 @@
-// HistACT / ACT: transformer encoder-decoder over observation and object tokens.
+// HistACT / ACT: transformer encoder-decoder over observation and object tokens, with ACT's
+// optional CVAE style latent.
 #include "libcore/policy/act_policy.hpp"
 
+#include <cstring>
+
 #include "libcore/nn/init.hpp"
+#include "libcore/nn/positional.hpp"
+#include "libcore/policy/diffusion_schedule.hpp"
 
 namespace histpol::policy {
+
+namespace {
+// Decorrelates the latent's sampling noise from the other users of the step seed.
+constexpr uint64_t kLatentNoiseSalt = 0x5DEECE66D1234567ull;
+constexpr uint64_t kPriorSampleSalt = 0x2545F4914F6CDD1Dull;
+
+Var proprio_input(const PolicyConfig& c, const Batch& b) {
+  return c.use_proprio ? Var(b.proprio) : Var(ag::Tensor::zeros(b.proprio.shape(), b.proprio.dtype()));
+}
+
+// [B, L] padding -> [B, L + 1] with a leading never-padding column (the latent token).
+ag::Tensor prepend_unpadded_column(const ag::Tensor& padding) {
+  if (!padding.defined()) return padding;
+  const int64_t B = padding.size(0), L = padding.size(1);
+  ag::Tensor out = ag::Tensor::zeros({B, L + 1}, ag::DType::kU8);
+  for (int64_t i = 0; i < B; ++i)
+    std::memcpy(out.data<uint8_t>() + i * (L + 1) + 1, padding.data<uint8_t>() + i * L, static_cast<size_t>(L));
+  return out;
+}
+}  // namespace
+
+ActStyleEncoder::ActStyleEncoder(const PolicyConfig& c)
+    : action_proj(c.action_dim, c.d_model),
+      proprio_proj(c.proprio_dim, c.d_model),
+      encoder(transformer_layer_options(c), c.act_cvae_layers),
+      latent_proj(c.d_model, 2 * c.act_latent_dim),
+      config_(c) {
+  register_parameter("cls_embed", cls_embed, nn::init::normal({1, 1, c.d_model}, 0.0, 0.02));
+  register_module("action_proj", action_proj);
+  register_module("proprio_proj", proprio_proj);
+  register_module("encoder", encoder);
+  register_module("latent_proj", latent_proj);
+}
+
+ActStyleEncoder::Posterior ActStyleEncoder::forward(const Var& proprio, const Var& actions) const {
+  const int64_t B = actions.size(0), H = actions.size(1), d = config_.d_model, Z = config_.act_latent_dim;
+  const Var cls = ag::expand(cls_embed, {B, 1, d});
+  const Var p = ag::reshape(proprio_proj.forward(proprio), {B, 1, d});
+  const Var a = action_proj.forward(actions);  // [B, H, d]
+  const Var positions(nn::sinusoidal_encoding_1d(H + 2, d, actions.dtype()).reshape({1, H + 2, d}));
+  const Var x = ag::concat({cls, p, a}, 1) + positions;
+  const Var summary = ag::reshape(ag::slice(encoder.forward(x), 1, 0, 1), {B, d});
+  const Var stats = latent_proj.forward(summary);  // [B, 2Z]
+  return {ag::slice(stats, 1, 0, Z), ag::slice(stats, 1, Z, 2 * Z)};
+}
 
 ActPolicy::ActPolicy(const PolicyConfig& c)
     : Policy(c),
@@ -16,21 +66,49 @@ ActPolicy::ActPolicy(const PolicyConfig& c)
   register_module("decoder", decoder);
   register_parameter("query_embed", query_embed, nn::init::normal({c.horizon, c.d_model}, 0.0, 0.02));
   register_module("action_head", action_head);
+  if (c.act_latent_dim > 0) {
+    style_encoder = std::make_unique<ActStyleEncoder>(c);
+    register_module("cvae", *style_encoder);
+    latent_out_proj = std::make_unique<nn::Linear>(c.act_latent_dim, c.d_model);
+    register_module("latent_out_proj", *latent_out_proj);
+  }
 }
 
-Var ActPolicy::forward(const Batch& b) const {
-  const Tokens t = obs.forward(b);
+Var ActPolicy::forward(const Batch& b, const Var& latent) const {
+  Tokens t = obs.forward(b);
+  if (latent_out_proj) {
+    const Var z = latent.defined() ? latent : Var(ag::Tensor::zeros({b.size, config_.act_latent_dim}, t.tokens.dtype()));
+    const Var token = ag::reshape(latent_out_proj->forward(z), {b.size, 1, config_.d_model});
+    t.tokens = ag::concat({token, t.tokens}, 1);
+    t.padding = prepend_unpadded_column(t.padding);
+  }
   const Var memory = encoder.forward(t.tokens, t.padding);
   const Var queries = ag::expand(ag::reshape(query_embed, {1, config_.horizon, config_.d_model}),
                                  {b.size, config_.horizon, config_.d_model});
   return action_head.forward(decoder.forward(queries, memory, false, ag::Tensor(), t.padding));
 }
 
-Var ActPolicy::loss(const Batch& b) const { return ag::l1_loss(forward(b), Var(b.actions)); }
+Var ActPolicy::kl_to_standard_normal(const ActStyleEncoder::Posterior& q) {
+  // KL = -1/2 sum(1 + log_var - mean^2 - exp(log_var)), per sample.
+  const Var per_dim = ag::exp(q.log_var) + q.mean * q.mean - q.log_var - 1.0;
+  return ag::mean(ag::sum(per_dim, 1)) * 0.5;
+}
+
+Var ActPolicy::loss(const Batch& b) const {
+  const Var target(b.actions);
+  if (!style_encoder) return ag::l1_loss(forward(b), target);
+  const ActStyleEncoder::Posterior q = style_encoder->forward(proprio_input(config_, b), target);
+  const ag::Tensor eps = gaussian_noise(q.mean.shape(), b.seed ^ kLatentNoiseSalt, q.mean.dtype());
+  const Var z = q.mean + ag::exp(q.log_var * 0.5) * Var(eps);
+  return ag::l1_loss(forward(b, z), target) + kl_to_standard_normal(q) * config_.act_kl_weight;
+}
 
 ag::Tensor ActPolicy::predict(const Batch& b, uint64_t) const {
   ag::NoGradGuard no_grad;
-  return forward(b).data();
+  if (!latent_out_proj || config_.act_latent_inference == "zero") return forward(b).data();
+  // One draw per rollout: every sample of the batch and every query with this episode seed.
+  const ag::Tensor one = gaussian_noise({1, config_.act_latent_dim}, b.episode_seed ^ kPriorSampleSalt, ag::DType::kF32);
+  return forward(b, ag::expand(Var(one), {b.size, config_.act_latent_dim})).data();
 }
 
 }  // namespace histpol::policy

@@ -15,6 +15,7 @@ using ag::Tensor;
 struct Batch {
   int64_t size = 0;                    // B
   uint64_t seed = 0;                   // the step's sampling noise (diffusion timesteps and noise)
+  uint64_t episode_seed = 0;           // constant over one rollout's queries (ACT's sampled latent)
   Tensor image;                        // [B, 3, H, W] ImageNet-normalised RGB (image policies)
   Tensor cloud;                        // [P_total, 6] xyz (base, m) + rgb (cloud policies)
   std::vector<int64_t> cloud_offsets;  // B + 1: sample b's points are rows [o[b], o[b+1])

@@ -217,4 +217,14 @@ void override_lag_fill(Bundle& bundle, const std::string& lag_fill, const std::s
   bundle.config.validate(where);
 }
 
+void override_act_latent(Bundle& bundle, const std::string& act_latent, const std::string& where) {
+  if (act_latent.empty()) return;
+  if (bundle.config.act_latent_dim == 0)
+    throw Error("this bundle's policy has no CVAE latent to " + act_latent,
+                ErrorContext{where, {}, "act_latent_dim", "drop " + where + ", or train with \"policy\": {\"act_latent_dim\": 32}"});
+  bundle.config.act_latent_inference = act_latent;
+  bundle.config.validate(where);
+  bundle.model->set_act_latent_inference(act_latent);  // the model holds its own copy of the config
+}
+
 }  // namespace histpol::policy

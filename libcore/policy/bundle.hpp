@@ -75,5 +75,8 @@ Bundle load_bundle(const std::filesystem::path& dir);
 // The weights do not depend on it (docs/policies.md), so deploy and evaluate may override it;
 // an unknown value is an error naming `where` (the flag).
 void override_lag_fill(Bundle& bundle, const std::string& lag_fill, const std::string& where);
+// Replays an ACT-family bundle trained with the CVAE with the other act_latent_inference
+// ("zero" | "sample"; empty: keep the bundle's). A bundle without the latent is refused.
+void override_act_latent(Bundle& bundle, const std::string& act_latent, const std::string& where);
 
 }  // namespace histpol::policy

@@ -19,6 +19,9 @@ class Policy : public nn::Module {
  public:
   explicit Policy(const PolicyConfig& config) : config_(config) {}
   const PolicyConfig& config() const { return config_; }
+  // The one inference-only setting a deploy may override on a loaded model (it changes no weight;
+  // policy::override_act_latent): ACT's latent at inference, "zero" or "sample".
+  void set_act_latent_inference(const std::string& mode) { config_.act_latent_inference = mode; }
   // The training objective on a batch with targets (a scalar).
   virtual Var loss(const Batch& batch) const = 0;
   // Normalised action chunks [B, horizon, 10]. Runs without a graph; `seed` fixes any sampling

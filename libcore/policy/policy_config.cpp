@@ -30,6 +30,10 @@ nlohmann::json PolicyConfig::to_json() const {
           {"ffn", ffn},
           {"dropout", dropout},
           {"cnn_channels", cnn_channels},
+          {"act_latent_dim", act_latent_dim},
+          {"act_cvae_layers", act_cvae_layers},
+          {"act_kl_weight", act_kl_weight},
+          {"act_latent_inference", act_latent_inference},
           {"track",
            {{"patch", track.patch},
             {"dim", track.dim},
@@ -73,7 +77,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   if (!j.is_object()) throw Error("a policy config must be a JSON object", in_file(where));
   reject_unknown(j, {"policy", "horizon", "action_dim", "proprio_dim", "use_proprio", "obs", "image_width", "image_height", "num_objects",
                      "points_per_object", "d_model", "heads", "encoder_layers", "decoder_layers", "ffn", "dropout",
-                     "cnn_channels", "track", "diffusion_train_steps", "diffusion_inference_steps", "diffusion_hidden",
+                     "cnn_channels", "act_latent_dim", "act_cvae_layers", "act_kl_weight", "act_latent_inference", "track", "diffusion_train_steps", "diffusion_inference_steps", "diffusion_hidden",
                      "cloud_voxel_m", "max_cloud_tokens"},
                  where, "");
   PolicyConfig c;
@@ -94,6 +98,10 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   read(j, "ffn", c.ffn, where);
   read(j, "dropout", c.dropout, where);
   read(j, "cnn_channels", c.cnn_channels, where);
+  read(j, "act_latent_dim", c.act_latent_dim, where);
+  read(j, "act_cvae_layers", c.act_cvae_layers, where);
+  read(j, "act_kl_weight", c.act_kl_weight, where);
+  read(j, "act_latent_inference", c.act_latent_inference, where);
   read(j, "diffusion_train_steps", c.diffusion_train_steps, where);
   read(j, "diffusion_inference_steps", c.diffusion_inference_steps, where);
   read(j, "diffusion_hidden", c.diffusion_hidden, where);
@@ -136,6 +144,13 @@ void PolicyConfig::validate(const std::string& where) const {
   if (cnn_channels.empty()) fail("cnn_channels", "must list at least one stage");
   for (int ch : cnn_channels)
     if (ch < 8 || ch % 8 != 0) fail("cnn_channels", "entries must be multiples of 8 (GroupNorm groups)");
+  if (act_latent_dim < 0) fail("act_latent_dim", "must be >= 0 (0 = no CVAE)");
+  if (act_latent_dim > 0 && uses_diffusion())
+    fail("act_latent_dim", "is ACT's CVAE: it applies to hist-act and act, not '" + policy + "'");
+  if (act_cvae_layers < 1) fail("act_cvae_layers", "must be >= 1");
+  if (act_kl_weight < 0) fail("act_kl_weight", "must be >= 0");
+  if (act_latent_inference != "zero" && act_latent_inference != "sample")
+    fail("act_latent_inference", "must be \"zero\" or \"sample\" (got '" + act_latent_inference + "')");
   if (track.patch < 1) fail("track.patch", "must be >= 1");
   if (track.dim < 8 || track.dim % track.heads != 0) fail("track.dim", "must be >= 8 and divisible by track.heads");
   if (track.history_window < 0) fail("track.history_window", "must be >= 0 (0 = the full history)");

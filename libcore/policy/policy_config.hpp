@@ -53,6 +53,19 @@ struct PolicyConfig {
   int ffn = 512;
   double dropout = 0.1;
   std::vector<int> cnn_channels = {16, 32, 64, 128};  // image encoder stages (stride 2 each)
+  // ACT's CVAE (hist-act, act; Zhao et al. 2023, Sec. IV-B): in training a transformer encoder
+  // reads [CLS, proprioception, the target chunk] and infers a style latent z ~ N(mu, sigma^2);
+  // the policy reads z as one more token, and the loss adds act_kl_weight * KL(q(z) || N(0, I)).
+  // At inference z = 0, the prior's mean. The latent lets demonstrations that go two ways from
+  // the same observation be fitted without averaging the two (swap_hard's choice of toy).
+  // 0 leaves the CVAE out (the default, and every run before it existed).
+  int act_latent_dim = 0;
+  int act_cvae_layers = 2;      // ACT's encoder has 4 at d_model 512
+  double act_kl_weight = 10.0;  // ACT's beta
+  // The latent at inference: "zero" (ACT's: the prior's mean) or "sample" (one z ~ N(0, I) per
+  // trial, held for all its queries, so a trial commits to one way of acting; the mean of two
+  // ways can lie between them). A deploy-time choice: histpol deploy --act-latent.
+  std::string act_latent_inference = "zero";
   TrackEncoderConfig track;
   // Diffusion heads (hist-dp, hist-rise, dp, rise).
   int diffusion_train_steps = 100;

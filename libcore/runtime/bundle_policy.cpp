@@ -32,6 +32,7 @@ class BundlePolicy : public ChunkPolicy {
     spec_.demo_robot_s_max = bundle_.demo_robot_s_max;
     spec_.oracle_tracks = bundle_.oracle_tracks;
     spec_.lag_fill = c.track.lag_fill;
+    if (c.act_latent_dim > 0) spec_.act_latent = c.act_latent_inference;
     // The bundle's box (the demonstrations' TCP range plus a margin), never wider than the
     // runtime's default safe workspace.
     spec_.safety.workspace_min = bundle_.workspace_min.cwiseMax(spec_.safety.workspace_min);
@@ -50,6 +51,7 @@ class BundlePolicy : public ChunkPolicy {
 
   std::vector<float> predict(const dataset::Sample& input) override {
     policy::Batch batch = policy::collate({input}, bundle_.config, false, stream_ == nullptr);
+    batch.episode_seed = seed_;
     if (stream_) {
       // With "hold" the frames after input.history are held copies, final only once tracked.
       const float* tracks = policy::seen_tracks(input, bundle_.config, held_);
@@ -72,9 +74,11 @@ class BundlePolicy : public ChunkPolicy {
 
 }  // namespace
 
-std::unique_ptr<ChunkPolicy> load_bundle_policy(const std::filesystem::path& dir, const std::string& lag_fill) {
+std::unique_ptr<ChunkPolicy> load_bundle_policy(const std::filesystem::path& dir, const std::string& lag_fill,
+                                                const std::string& act_latent) {
   policy::Bundle bundle = policy::load_bundle(dir);
   policy::override_lag_fill(bundle, lag_fill, "--lag-fill");
+  policy::override_act_latent(bundle, act_latent, "--act-latent");
   return std::make_unique<BundlePolicy>(std::move(bundle));
 }
 

@@ -39,6 +39,7 @@ struct PolicySpec {
   double demo_robot_s_max = 0;                  // longest demonstration's robot phase (0: unknown)
   bool oracle_tracks = false;                   // tracks from the simulator's ground truth (oracle_tracks.hpp)
   std::string lag_fill = "truncate";            // frames not tracked yet: truncate | hold (policy_config.hpp)
+  std::string act_latent;                       // a CVAE policy's latent at inference: zero | sample; else empty
 };
 
 class ChunkPolicy {

@@ -146,6 +146,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   r.track_step = o.runtime.tracking.track_step;
   r.latency_frames = o.runtime.tracking.latency_frames;
   r.lag_fill = spec.lag_fill;
+  r.act_latent = spec.act_latent;
   r.inference_every = o.runtime.inference_every;
   r.ensemble = ensemble_mode_name(o.runtime.ensemble.mode);
   r.preload = o.runtime.preload;

@@ -176,7 +176,7 @@ nlohmann::json DeployReport::to_json() const {
   for (const auto& t : trials) trials_json.push_back(trial_json(t));
   return {{"format", kFormat}, {"format_version", kFormatVersion}, {"label", label}, {"policy", policy}, {"bundle", bundle},
           {"task", task}, {"tracking", tracking}, {"track_step", track_step}, {"latency_frames", latency_frames},
-          {"lag_fill", lag_fill},
+          {"lag_fill", lag_fill}, {"act_latent", act_latent},
           {"inference_every", inference_every}, {"ensemble", ensemble}, {"preload", preload}, {"seed", seed},
           {"max_episode_s", max_episode_s}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
@@ -201,6 +201,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.track_step = j.at("track_step");
     r.latency_frames = j.at("latency_frames");
     r.lag_fill = j.value("lag_fill", "truncate");  // absent in reports written before it existed
+    r.act_latent = j.value("act_latent", "");       // likewise
     r.inference_every = j.at("inference_every");
     r.ensemble = j.at("ensemble");
     r.preload = j.at("preload");
@@ -309,12 +310,13 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
     const SafetyCounters& s = r.safety;
     // Trials the clock ended while the robot still acted: their pending decision went unjudged.
     const std::string timeouts = r.timeouts_recorded ? "; " + std::to_string(r.timed_out_trials()) + " timed out" : "";
+    const std::string inputs = r.lag_fill + (r.act_latent.empty() ? "" : ", latent " + r.act_latent);
     std::snprintf(buf, sizeof buf,
                   "%s on %s (%d trials, %s tracking): policy %.1f Hz, tracker %.1f Hz, runtime %.1f Hz; lag %.2f frames mean, "
                   "%lld max (%s); safety: %lld clips, %lld/%lld/%lld translation/rotation/gripper limits, %lld NaN holds, "
                   "%lld watchdog holds%s\n",
                   row_name(r).c_str(), r.task.c_str(), r.metrics.trials, r.tracking.c_str(),
-                  r.policy_hz, r.tracker_hz, r.runtime_hz, r.lag_mean, static_cast<long long>(r.lag_max), r.lag_fill.c_str(),
+                  r.policy_hz, r.tracker_hz, r.runtime_hz, r.lag_mean, static_cast<long long>(r.lag_max), inputs.c_str(),
                   static_cast<long long>(s.workspace_clips), static_cast<long long>(s.translation_limits),
                   static_cast<long long>(s.rotation_limits), static_cast<long long>(s.gripper_limits),
                   static_cast<long long>(s.nan_holds), static_cast<long long>(s.watchdog_holds), timeouts.c_str());

@@ -39,6 +39,7 @@ struct DeployReport {
   std::string tracking = "sync";    // sync | async
   int track_step = 8, latency_frames = 0, inference_every = 4;
   std::string lag_fill = "truncate";  // how the policy saw frames not tracked yet (truncate | hold)
+  std::string act_latent;             // ACT's CVAE latent at inference (zero | sample); empty: no CVAE
   std::string ensemble = "act";
   bool preload = true;
   uint64_t seed = 0;                // trial k ran on seed + k

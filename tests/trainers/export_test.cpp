@@ -241,6 +241,49 @@ TEST(BundlePolicy, LagFillOverrideHoldsTheMissingFrames) {
   EXPECT_THROW(load_bundle_policy(dir, "pad"), Error);
 }
 
+// ACT's CVAE through export and deploy: the latent's weights load strictly by name, "zero" gives
+// the same chunk in every trial, "sample" one draw per trial held over its queries; a bundle
+// without the latent refuses --act-latent.
+TEST(BundlePolicy, ActLatentIsZeroOrOneDrawPerTrial) {
+  trainers::TrainOptions o;
+  o.dataset = test::tiny_dataset();
+  o.out = test::scratch_path("cvae_run");
+  o.policy = "hist-act";
+  o.progress = false;
+  o.policy_overrides = test::tiny_policy();
+  o.policy_overrides["act_latent_dim"] = 4;
+  o.policy_overrides["act_cvae_layers"] = 1;
+  o.train.steps = 12;
+  o.train.batch_size = 4;
+  o.train.threads = 1;
+  trainers::run_training(o);
+  const fs::path bundle = test::scratch_path("cvae_bundle");
+  policy::export_bundle({o.out, bundle});
+  const auto ds = dataset::TrackDataset::open(test::tiny_dataset());
+  const dataset::Sample s = ds.sample_at("ep_a", 12, 0);
+  const auto query = [&](ChunkPolicy& p, uint64_t trial, int calls) {
+    p.reset(trial);
+    std::vector<float> last;
+    for (int i = 0; i < calls; ++i) last = p.predict(s);
+    return last;
+  };
+  const std::unique_ptr<ChunkPolicy> zero = load_bundle_policy(bundle);
+  EXPECT_EQ(zero->spec().act_latent, "zero");
+  EXPECT_EQ(query(*zero, 1, 1), query(*zero, 2, 1));
+  const std::unique_ptr<ChunkPolicy> sample = load_bundle_policy(bundle, "", "sample");
+  EXPECT_EQ(sample->spec().act_latent, "sample");
+  EXPECT_EQ(query(*sample, 1, 1), query(*sample, 1, 3)) << "the draw is held for the whole trial";
+  EXPECT_NE(query(*sample, 1, 1), query(*sample, 2, 1)) << "each trial draws its own";
+  EXPECT_NE(query(*sample, 1, 1), query(*zero, 1, 1));
+  EXPECT_EQ(load_bundle_policy(test::tiny_export().bundle)->spec().act_latent, "") << "no CVAE, nothing to report";
+  try {
+    load_bundle_policy(test::tiny_export().bundle, "", "sample");
+    FAIL() << "a bundle without the latent accepted --act-latent";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("no CVAE latent"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace histpol::runtime
 

@@ -3,6 +3,8 @@
 // history-aware policy learns both; the Markovian one cannot do better than their average.
 #include <gtest/gtest.h>
 
+#include "libcore/autograd/gradcheck.hpp"
+#include "libcore/base/error.hpp"
 #include "libcore/nn/flat_parameters.hpp"
 #include "libcore/nn/init.hpp"
 #include "libcore/optim/optim.hpp"
@@ -204,6 +206,117 @@ TEST(ObjectIdentity, WithoutItObjectTokensAreAnUnorderedSetWithItTheSlotCounts) 
       EXPECT_LT(diff, 1e-5) << "without them, the policy cannot tell the order of its object tokens";
     }
   }
+}
+
+// ACT's CVAE: KL values, the gradient through the reparameterised latent, and the point of the
+// latent: two demonstrations that go opposite ways from one observation are each fitted, with
+// the latent the style encoder infers from each, where plain ACT can only fit their median.
+TEST(ActCvae, KlIsZeroForTheStandardNormalAndHalfTheSquaredMeanPlusTheVarianceTerm) {
+  const auto posterior = [](std::vector<double> mean, std::vector<double> log_var) {
+    const int64_t n = static_cast<int64_t>(mean.size());
+    return ActStyleEncoder::Posterior{Var(ag::Tensor::from_values({1, n}, mean, ag::DType::kF64)),
+                                      Var(ag::Tensor::from_values({1, n}, log_var, ag::DType::kF64))};
+  };
+  EXPECT_NEAR(ActPolicy::kl_to_standard_normal(posterior({0, 0, 0}, {0, 0, 0})).item(), 0.0, 1e-12);
+  EXPECT_NEAR(ActPolicy::kl_to_standard_normal(posterior({1, 2}, {0, 0})).item(), 0.5 * (1 + 4), 1e-12);
+  EXPECT_NEAR(ActPolicy::kl_to_standard_normal(posterior({0}, {std::log(4.0)})).item(), 0.5 * (4 - std::log(4.0) - 1), 1e-12);
+  // Averaged over the batch: two samples, KL 0 and 2.
+  const ActStyleEncoder::Posterior two{Var(ag::Tensor::from_values({2, 1}, {0.0, 2.0}, ag::DType::kF64)),
+                                       Var(ag::Tensor::zeros({2, 1}, ag::DType::kF64))};
+  EXPECT_NEAR(ActPolicy::kl_to_standard_normal(two).item(), 1.0, 1e-12);
+}
+
+TEST(ActCvae, KlGradientMatchesFiniteDifferences) {
+  Var mean(ag::Tensor::from_values({2, 3}, {0.3, -1.2, 0.7, 2.0, 0.1, -0.4}, ag::DType::kF64), true);
+  Var log_var(ag::Tensor::from_values({2, 3}, {-0.5, 0.2, 1.1, 0.0, -2.0, 0.4}, ag::DType::kF64), true);
+  const ag::GradcheckResult r =
+      ag::check_jacobian({mean, log_var}, [&] { return ActPolicy::kl_to_standard_normal({mean, log_var}); });
+  EXPECT_TRUE(r.ok) << r.report;
+}
+
+TEST(ActCvae, TheLatentCarriesWhichWayEachDemonstrationWent) {
+  nn::manual_seed(3);
+  ag::manual_seed(3);
+  PolicyConfig c = small_config("act");  // no history: the two samples look the same
+  c.act_latent_dim = 4;
+  c.act_kl_weight = 1e-3;  // small: in this test the latent must be worth its cost
+  ActPolicy policy(c);
+  nn::FlatParameters flat(policy);
+  optim::AdamW adam(flat, {.lr = 3e-3, .weight_decay = 0});
+  const dataset::Sample left = ambiguous_sample(c, -1, 23), right = ambiguous_sample(c, +1, 23);
+  Batch batch = collate({left, right}, c, true);
+  for (int step = 0; step < 300; ++step) {
+    batch.seed = static_cast<uint64_t>(step);
+    flat.zero_grad();
+    ag::Var l = policy.loss(batch);
+    l.backward();
+    adam.step();
+  }
+  policy.eval();
+  ag::NoGradGuard no_grad;
+  // Each sample's own posterior mean reproduces its own chunk.
+  for (const dataset::Sample* s : {&left, &right}) {
+    const Batch one = collate({*s}, c, true);
+    const Var proprio(one.proprio);
+    const ActStyleEncoder::Posterior q = policy.style_encoder->forward(proprio, Var(one.actions));
+    const auto pred = policy.forward(one, q.mean).data().to_vector();
+    const auto target = one.actions.to_vector();
+    double l1 = 0;
+    for (size_t i = 0; i < pred.size(); ++i) l1 += std::abs(static_cast<double>(pred[i]) - target[i]) / static_cast<double>(pred.size());
+    EXPECT_LT(l1, 0.1) << "the latent says which way this demonstration went (the median is 0.5 off)";
+  }
+  // At inference, "zero" ignores the trial; "sample" holds one prior draw per trial.
+  Batch query = collate({left}, c, false);
+  const auto predict_in_trial = [&](const ActPolicy& p, uint64_t trial, uint64_t call) {
+    query.episode_seed = trial;
+    return p.predict(query, call).to_vector();
+  };
+  EXPECT_EQ(predict_in_trial(policy, 1, 0), predict_in_trial(policy, 2, 5)) << "z = 0 whatever the trial";
+  PolicyConfig sampling = c;
+  sampling.act_latent_inference = "sample";
+  ActPolicy sampler(sampling);
+  const auto from = policy.named_parameters();
+  const auto to = sampler.named_parameters();
+  ASSERT_EQ(from.size(), to.size());
+  for (size_t i = 0; i < from.size(); ++i) to[i].second->data() = from[i].second->data();  // same weights
+  sampler.eval();
+  EXPECT_EQ(predict_in_trial(sampler, 1, 0), predict_in_trial(sampler, 1, 7)) << "one draw for all of a trial's queries";
+  EXPECT_NE(predict_in_trial(sampler, 1, 0), predict_in_trial(sampler, 2, 0)) << "another trial, another draw";
+  EXPECT_NE(predict_in_trial(sampler, 1, 0), predict_in_trial(policy, 1, 0));
+  EXPECT_EQ(policy.predict(query, 0).shape(), (ag::Shape{1, 4, 10}));
+  // The CVAE's parameters are named as ACT's.
+  std::vector<std::string> names;
+  for (const auto& [n, v] : policy.named_parameters()) names.push_back(n);
+  for (const char* expected : {"cvae.cls_embed", "cvae.action_proj.weight", "cvae.proprio_proj.weight",
+                               "cvae.encoder.layers.1.self_attn.in_proj_weight", "cvae.latent_proj.weight", "latent_out_proj.weight"})
+    EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
+}
+
+TEST(ActCvae, ConfigRoundTripsDefaultsOffForOlderConfigsAndRefusesTheDiffusionPolicies) {
+  PolicyConfig c = small_config("hist-act");
+  c.act_latent_dim = 32;
+  c.act_cvae_layers = 3;
+  c.act_kl_weight = 5;
+  const PolicyConfig back = PolicyConfig::from_json(c.to_json());
+  EXPECT_EQ(back.act_latent_dim, 32);
+  EXPECT_EQ(back.act_cvae_layers, 3);
+  EXPECT_EQ(back.act_kl_weight, 5);
+  nlohmann::json older = c.to_json();
+  older.erase("act_latent_dim");
+  older.erase("act_cvae_layers");
+  older.erase("act_kl_weight");
+  EXPECT_EQ(PolicyConfig::from_json(older).act_latent_dim, 0) << "a bundle from before the CVAE has none";
+  nlohmann::json dp = small_config("hist-dp").to_json();
+  dp["act_latent_dim"] = 8;
+  try {
+    PolicyConfig::from_json(dp, "cfg.json");
+    FAIL() << "a diffusion policy with ACT's latent was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("act_latent_dim"), std::string::npos) << e.what();
+  }
+  nlohmann::json negative = c.to_json();
+  negative["act_latent_dim"] = -1;
+  EXPECT_THROW(PolicyConfig::from_json(negative), Error);
 }
 
 }  // namespace

@@ -81,6 +81,7 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   r.tracker_hz = 130.25;
   r.missing_frames = 2;
   r.lag_fill = "hold";
+  r.act_latent = "sample";
   const nlohmann::json j = r.to_json();
   EXPECT_EQ(j.at("lag_frames").at("max"), 7);
   EXPECT_EQ(j.at("lag_fill"), "hold");
@@ -93,6 +94,9 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   nlohmann::json old = j;  // written before lag_fill existed: those runs truncated
   old.erase("lag_fill");
   EXPECT_EQ(DeployReport::from_json(old).lag_fill, "truncate");
+  EXPECT_EQ(j.at("act_latent"), "sample");
+  old.erase("act_latent");  // written before ACT's latent existed: no CVAE
+  EXPECT_EQ(DeployReport::from_json(old).act_latent, "");
   ASSERT_EQ(back.trials[0].grasp_attempts.size(), 2u);
   EXPECT_NEAR(back.trials[0].grasp_attempts[0].offset_tcp_m.x(), 0.025, 1e-12);
   EXPECT_TRUE(back.trials[0].grasp_attempts[1].grasped);
