@@ -2,7 +2,8 @@
 // through a transformer encoder; a decoder turns `horizon` learned action queries into the
 // action chunk, trained with an L1 loss. ACT's CVAE style latent is optional (act_latent_dim):
 // off, the chunk regresses the demonstrations' median, which averages two ways of acting from
-// the same observation; on, a latent token carries which way, and inference sets it to zero.
+// the same observation; on, a latent token carries which way, and inference sets it to zero
+// (ACT's) or to one prior draw per trial.
 #pragma once
 
 #include <memory>
@@ -37,9 +38,9 @@ class ActPolicy : public Policy {
   explicit ActPolicy(const PolicyConfig& config);
   // L1 on the chunk, plus act_kl_weight * KL with the CVAE.
   Var loss(const Batch& batch) const override;
-  ag::Tensor predict(const Batch& batch, uint64_t seed) const override;
   // With the CVAE, z is 0 or, with act_latent_inference "sample", one prior draw per
   // batch.episode_seed.
+  ag::Tensor predict(const Batch& batch, uint64_t seed) const override;
   // [B, horizon, 10]. `latent` [B, act_latent_dim] is the CVAE's z; undefined means z = 0.
   // Ignored without the CVAE.
   Var forward(const Batch& batch, const Var& latent = Var()) const;

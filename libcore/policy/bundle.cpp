@@ -220,7 +220,7 @@ void override_lag_fill(Bundle& bundle, const std::string& lag_fill, const std::s
 void override_act_latent(Bundle& bundle, const std::string& act_latent, const std::string& where) {
   if (act_latent.empty()) return;
   if (bundle.config.act_latent_dim == 0)
-    throw Error("this bundle's policy has no CVAE latent to " + act_latent,
+    throw Error("this bundle's policy has no CVAE latent (act_latent_dim 0), so " + where + " does not apply",
                 ErrorContext{where, {}, "act_latent_dim", "drop " + where + ", or train with \"policy\": {\"act_latent_dim\": 32}"});
   bundle.config.act_latent_inference = act_latent;
   bundle.config.validate(where);
