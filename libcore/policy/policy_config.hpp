@@ -56,7 +56,7 @@ struct PolicyConfig {
   // ACT's CVAE (hist-act, act; Zhao et al. 2023, Sec. IV-B): in training a transformer encoder
   // reads [CLS, proprioception, the target chunk] and infers a style latent z ~ N(mu, sigma^2);
   // the policy reads z as one more token, and the loss adds act_kl_weight * KL(q(z) || N(0, I)).
-  // At inference z = 0, the prior's mean. The latent lets demonstrations that go two ways from
+  // At inference z is act_latent_inference's (below). The latent lets demonstrations that go two ways from
   // the same observation be fitted without averaging the two (swap_hard's choice of toy).
   // 0 leaves the CVAE out (the default, and every run before it existed).
   int act_latent_dim = 0;
