@@ -47,6 +47,8 @@ void register_dataset(CLI::App& root, CommandList& commands) {
   app->add_option("--seed", o.seed, "Split seed")->capture_default_str();
   app->add_option("--tracks", o.tracks, "Track variant to use (tracks_<variant>.safetensors)")->capture_default_str();
   app->add_option("--camera", o.camera, "Camera (default: the tracked one)");
+  app->add_flag("--wrist-camera", o.wrist_camera,
+                "Also cache the wrist camera's frames as a second image observation (image datasets; record with sim record --wrist)");
   app->add_option("--fit-workspace", o.fit_workspace_margin_m,
                   "Normalise xyz over the demonstrations' TCP range plus this margin (m) instead of the fixed box")
       ->check(CLI::Range(0.0, 1.0));

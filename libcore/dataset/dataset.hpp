@@ -5,6 +5,7 @@
 // DS/episodes/<episode>/tracks.npy       F32 [N, K, T, 3] absolute point tracks (base frame)
 // DS/episodes/<episode>/visible.npy      U8  [N, K, T]
 // DS/episodes/<episode>/obs_image.npy    U8  [T, H, W, 3] resized BGR frames     (--obs image)
+// DS/episodes/<episode>/obs_wrist_image.npy U8 [T, H, W, 3] the wrist camera's, likewise (--wrist-camera)
 // DS/episodes/<episode>/cloud.npy        F32 [P, 6] xyz (base) + rgb in [0, 1]   (--obs cloud)
 // DS/episodes/<episode>/cloud_offsets.npy I64 [T + 1] frame t's points are rows [o[t], o[t+1])
 //
@@ -46,6 +47,10 @@ struct DatasetOptions {
   uint64_t seed = 0;                    // for the episode split
   std::string tracks = "3d";            // tracks_<variant>.safetensors to use
   std::string camera;                   // default: the track file's camera
+  // Image datasets: also cache the episodes' wrist camera, at the same size, as a second image
+  // observation (the paper's 2D policies read the wrist camera as an auxiliary input, Sec. IV-A).
+  // The tracks and the main image stay on `camera`.
+  bool wrist_camera = false;
   Normalization normalization;
   // >= 0: replace the normalisation's workspace box by the demonstrations' TCP range plus this
   // margin (m), per axis (image datasets). The fixed RISE box spans 0.9 x 1.2 x 0.7 m; a task
@@ -71,6 +76,7 @@ struct Sample {
   int64_t frame = 0;
   int drop = 0;                          // track frames removed
   cv::Mat image;                         // CV_8UC3 (image datasets)
+  cv::Mat wrist_image;                   // CV_8UC3, the wrist camera's (datasets built with it)
   std::vector<float> cloud;              // P x 6 (cloud datasets)
   std::vector<float> proprio;            // 10, normalised
   std::vector<float> actions;            // H x 10, normalised

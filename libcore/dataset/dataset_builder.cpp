@@ -18,10 +18,32 @@
 namespace histpol::dataset {
 namespace fs = std::filesystem;
 
+namespace {
+
+// The serial of the episode's one wrist camera; an episode without one cannot give the image.
+std::string wrist_camera_serial(const store::Episode& ep) {
+  std::string serial;
+  for (const store::CameraInfo& c : ep.meta().cameras)
+    if (c.wrist) {
+      if (!serial.empty())
+        throw Error("the episode has two wrist cameras (" + serial + ", " + c.serial + "); --wrist-camera takes one",
+                    ErrorContext{ep.dir().string(), {}, "cameras", {}});
+      serial = c.serial;
+    }
+  if (serial.empty())
+    throw Error("the episode has no wrist camera, which --wrist-camera needs", ErrorContext{ep.dir().string(), {}, "cameras",
+                "record with a wrist camera (histpol sim record --wrist) or drop --wrist-camera"});
+  return serial;
+}
+
+}  // namespace
 
 DatasetSummary build_dataset(const DatasetOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   if (o.obs != "image" && o.obs != "cloud") throw Error("--obs must be image or cloud", ErrorContext{"", {}, "obs", {}});
+  if (o.wrist_camera && o.obs != "image")
+    throw Error("--wrist-camera adds a second image observation; point-cloud datasets (--obs cloud) take the global camera only",
+                ErrorContext{"", {}, "wrist_camera", "drop --wrist-camera or build an image dataset"});
   if (o.horizon < 1 || o.drop_max < 0 || o.val_frac < 0 || o.val_frac >= 1)
     throw Error("invalid dataset options (horizon >= 1, drop_max >= 0, 0 <= val_frac < 1)");
   const store::Store st = store::Store::open(o.store);
@@ -42,7 +64,7 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
   nlohmann::json config = {{"format", "histpol-track-dataset"}, {"format_version", 1}, {"store", fs::absolute(o.store).string()},
                            {"obs", o.obs}, {"image_size", {o.image_width, o.image_height}}, {"voxel_m", o.voxel_m},
                            {"horizon", o.horizon}, {"drop_max", o.drop_max}, {"val_frac", o.val_frac}, {"seed", o.seed},
-                           {"tracks", o.tracks}, {"normalization", o.normalization.to_json()},
+                           {"tracks", o.tracks}, {"normalization", o.normalization.to_json()}, {"wrist_camera", o.wrist_camera},
                            {"action", "xyz (base) + rotation-6D (first two rows of R) + gripper width; a_t = frame t+1"}};
   Eigen::Vector3d tcp_min = Eigen::Vector3d::Constant(1e9), tcp_max = Eigen::Vector3d::Constant(-1e9);
   DatasetSummary summary;
@@ -51,6 +73,10 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     const perception::TrackSet tracks = perception::read_tracks(perception::track_file_path(ep.dir(), o.tracks));
     const std::string serial = o.camera.empty() ? tracks.camera : o.camera;
     const store::CameraInfo& cam = ep.camera(serial);
+    const std::string wrist_serial = o.wrist_camera ? wrist_camera_serial(ep) : std::string();
+    if (wrist_serial == serial)
+      throw Error("the main camera is the wrist camera; --wrist-camera adds the wrist camera beside a fixed one",
+                  ErrorContext{ep.dir().string(), {}, "camera", "track and observe in the global camera"});
     const int64_t T = ep.num_frames();
     if (tracks.frames != T) throw Error("tracks and episode disagree in length", ErrorContext{ep.dir().string(), {}, "tracks", "re-run histpol track"});
     StagedDirectory staged(o.out / "episodes" / name);
@@ -64,7 +90,7 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     npy::write<float>(staged.path() / "actions.npy", {T, kActionDim}, actions);
     npy::write<float>(staged.path() / "tracks.npy", {tracks.num_objects(), tracks.points_per_object, T, 3}, tracks.points);
     npy::write<uint8_t>(staged.path() / "visible.npy", {tracks.num_objects(), tracks.points_per_object, T}, tracks.visible);
-    std::vector<uint8_t> images;
+    std::vector<uint8_t> images, wrist_images;
     std::vector<float> cloud;
     std::vector<int64_t> offsets = {0};
     for (int64_t t = 0; t < T; ++t) {
@@ -72,6 +98,10 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
       if (o.obs == "image") {
         const cv::Mat small = image_observation(color, o.image_width, o.image_height);
         images.insert(images.end(), small.data, small.data + small.total() * 3);
+        if (!wrist_serial.empty()) {
+          const cv::Mat wrist = image_observation(ep.color(wrist_serial, t), o.image_width, o.image_height);
+          wrist_images.insert(wrist_images.end(), wrist.data, wrist.data + wrist.total() * 3);
+        }
       } else {
         const auto pinhole = geometry::PinholeCamera::from_K(cam.K, cam.width, cam.height);
         const std::vector<float> frame_cloud = cloud_observation(color, ep.depth(serial, t), pinhole, cam.depth_scale,
@@ -82,7 +112,9 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
       progress.add(1);
     }
     if (o.obs == "image") npy::write<uint8_t>(staged.path() / "obs_image.npy", {T, o.image_height, o.image_width, 3}, images);
-    else {
+    if (!wrist_serial.empty())
+      npy::write<uint8_t>(staged.path() / "obs_wrist_image.npy", {T, o.image_height, o.image_width, 3}, wrist_images);
+    if (o.obs == "cloud") {
       npy::write<float>(staged.path() / "cloud.npy", {static_cast<int64_t>(cloud.size() / 6), 6}, cloud);
       npy::write<int64_t>(staged.path() / "cloud_offsets.npy", {T + 1}, offsets);
     }
@@ -92,6 +124,7 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     nlohmann::json entry = {{"name", name}, {"frames", T}, {"robot_start_index", ep.meta().robot_start_index},
                             {"split", is_val ? "val" : "train"}, {"objects", tracks.objects},
                             {"points_per_object", tracks.points_per_object}, {"camera", serial}, {"task", ep.meta().task}};
+    if (!wrist_serial.empty()) entry["wrist_camera"] = wrist_serial;
     // The SE(3) augmentation's image warp (train.se3_warp_image) needs the camera at the cached
     // size. A wrist camera moves with the TCP, so no plane homography describes its view.
     if (o.obs == "image" && !cam.wrist) {

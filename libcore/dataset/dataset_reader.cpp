@@ -20,7 +20,7 @@ struct TrackDataset::Episode {
   int64_t frames = 0, robot_start = 0;
   int N = 0, K = 0;
   npy::MappedArray actions, tracks, visible;
-  std::optional<npy::MappedArray> images, cloud, cloud_offsets;
+  std::optional<npy::MappedArray> images, wrist_images, cloud, cloud_offsets;
   std::optional<ImageCamera> camera;  // image datasets with a fixed camera (for se3_warp_image)
   double plane_z = 0;                 // mean height of the tracked points at frame 0
   Episode(const fs::path& dir)
@@ -64,7 +64,12 @@ TrackDataset TrackDataset::open(const fs::path& dir) {
     const float* xyz = reinterpret_cast<const float*>(ep->tracks.data());
     for (int64_t p = 0; p < ts[0] * ts[1]; ++p) ep->plane_z += xyz[p * ts[2] * 3 + 2] / static_cast<double>(ts[0] * ts[1]);
     if (d.obs_ == "image") ep->images.emplace(ed / "obs_image.npy");
-    else ep->cloud.emplace(ed / "cloud.npy"), ep->cloud_offsets.emplace(ed / "cloud_offsets.npy");
+    if (d.config_.value("wrist_camera", false)) {
+      ep->wrist_images.emplace(ed / "obs_wrist_image.npy");
+      if (ep->wrist_images->shape() != ep->images->shape())
+        throw Error("obs_wrist_image.npy and obs_image.npy differ in shape", ErrorContext{ed.string(), {}, "obs_wrist_image", "rebuild the dataset"});
+    }
+    if (d.obs_ == "cloud") ep->cloud.emplace(ed / "cloud.npy"), ep->cloud_offsets.emplace(ed / "cloud_offsets.npy");
     const int index = static_cast<int>(d.episodes_.size());
     auto& list = e.at("split") == "val" ? d.val_ : d.train_;
     for (int64_t t = std::max<int64_t>(1, ep->robot_start); t + 1 < ep->frames; ++t) list.emplace_back(index, t);
@@ -114,6 +119,13 @@ Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, co
     std::uniform_int_distribution<int> shift(-aug.image_shift_px, aug.image_shift_px);
     const int dx = shift(rng), dy = shift(rng);
     s.image = shift_image(s.image, dx, dy);
+    // The wrist image gets its own shift (DrQ shifts every image independently). It needs no
+    // SE(3) warp: the transform moves the arm with the objects, so the view from the hand is
+    // unchanged but for the table's edges.
+    if (!s.wrist_image.empty()) {
+      const int wx = shift(rng), wy = shift(rng);
+      s.wrist_image = shift_image(s.wrist_image, wx, wy);
+    }
   }
   return s;
 }
@@ -173,6 +185,10 @@ Sample TrackDataset::make_sample(const Episode& e, int64_t t, int drop, const Ei
     const int H = static_cast<int>(shape[1]), W = static_cast<int>(shape[2]);
     const uint8_t* src = e.images->data() + static_cast<size_t>(t) * H * W * 3;
     s.image = cv::Mat(H, W, CV_8UC3, const_cast<uint8_t*>(src)).clone();
+    if (e.wrist_images) {
+      const uint8_t* wrist = e.wrist_images->data() + static_cast<size_t>(t) * H * W * 3;
+      s.wrist_image = cv::Mat(H, W, CV_8UC3, const_cast<uint8_t*>(wrist)).clone();
+    }
   } else {
     const auto begin = static_cast<int64_t>(e.cloud_offsets->at(t)), end = static_cast<int64_t>(e.cloud_offsets->at(t + 1));
     for (int64_t r = begin; r < end; ++r) {

@@ -30,10 +30,12 @@ void check_sample(const dataset::Sample& s, const PolicyConfig& c) {
     throw Error("sample does not fit the policy: " + what, ErrorContext{s.episode, s.frame, {}, "train on a dataset made for this config"});
   };
   if (s.proprio.size() != 10) fail("proprioception must have 10 values");
-  if (c.obs == "image") {
-    if (s.image.empty() || s.image.type() != CV_8UC3 || s.image.cols != c.image_width || s.image.rows != c.image_height)
-      fail("image must be " + std::to_string(c.image_width) + "x" + std::to_string(c.image_height) + " BGR");
-  }
+  auto check_image = [&](const cv::Mat& image, const std::string& name) {
+    if (image.empty() || image.type() != CV_8UC3 || image.cols != c.image_width || image.rows != c.image_height)
+      fail(name + " must be " + std::to_string(c.image_width) + "x" + std::to_string(c.image_height) + " BGR");
+  };
+  if (c.obs == "image") check_image(s.image, "image");
+  if (c.wrist_camera) check_image(s.wrist_image, "wrist image (a dataset built with --wrist-camera)");
   if (c.uses_tracks()) {
     if (s.num_objects != c.num_objects || s.points_per_object != c.points_per_object)
       fail("tracks are " + std::to_string(s.num_objects) + " objects x " + std::to_string(s.points_per_object) + " points, config wants " +
@@ -43,6 +45,21 @@ void check_sample(const dataset::Sample& s, const PolicyConfig& c) {
     if (c.track.object_position && s.track_position.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * 3)
       fail("track positions missing");
   }
+}
+
+// One image of every sample as [B, 3, H, W] ImageNet-normalised RGB planes.
+Tensor image_tensor(const std::vector<dataset::Sample>& samples, cv::Mat dataset::Sample::*image, int W, int H) {
+  const auto B = static_cast<int64_t>(samples.size());
+  Tensor t = Tensor::empty({B, 3, H, W});
+  float* out = t.data<float>();
+  for (int64_t i = 0; i < B; ++i)
+    for (int y = 0; y < H; ++y) {
+      const uint8_t* row = (samples[i].*image).ptr<uint8_t>(y);
+      for (int x = 0; x < W; ++x)
+        for (int ch = 0; ch < 3; ++ch)  // BGR -> RGB planes
+          out[((i * 3 + ch) * H + y) * W + x] = (row[x * 3 + (2 - ch)] / 255.f - kMean[ch]) / kStd[ch];
+    }
+  return t;
 }
 
 }  // namespace
@@ -83,16 +100,8 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
     }
   }
   if (c.obs == "image") {
-    const int H = c.image_height, W = c.image_width;
-    b.image = Tensor::empty({B, 3, H, W});
-    float* out = b.image.data<float>();
-    for (int64_t i = 0; i < B; ++i)
-      for (int y = 0; y < H; ++y) {
-        const uint8_t* row = samples[i].image.ptr<uint8_t>(y);
-        for (int x = 0; x < W; ++x)
-          for (int ch = 0; ch < 3; ++ch)  // BGR -> RGB planes
-            out[((i * 3 + ch) * H + y) * W + x] = (row[x * 3 + (2 - ch)] / 255.f - kMean[ch]) / kStd[ch];
-      }
+    b.image = image_tensor(samples, &dataset::Sample::image, c.image_width, c.image_height);
+    if (c.wrist_camera) b.wrist_image = image_tensor(samples, &dataset::Sample::wrist_image, c.image_width, c.image_height);
   } else {
     b.cloud_offsets.push_back(0);
     for (const auto& s : samples) b.cloud_offsets.push_back(b.cloud_offsets.back() + static_cast<int64_t>(s.cloud.size() / 6));

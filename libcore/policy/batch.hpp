@@ -17,6 +17,7 @@ struct Batch {
   uint64_t seed = 0;                   // the step's sampling noise (diffusion timesteps and noise)
   uint64_t episode_seed = 0;           // constant over one rollout's queries (ACT's sampled latent)
   Tensor image;                        // [B, 3, H, W] ImageNet-normalised RGB (image policies)
+  Tensor wrist_image;                  // [B, 3, H, W] the wrist camera's, likewise (config.wrist_camera)
   Tensor cloud;                        // [P_total, 6] xyz (base, m) + rgb (cloud policies)
   std::vector<int64_t> cloud_offsets;  // B + 1: sample b's points are rows [o[b], o[b+1])
   Tensor proprio;                      // [B, 10]

@@ -118,7 +118,7 @@ ExportSummary export_bundle(const ExportOptions& o) {
   const dataset::Normalization norm = dataset::Normalization::from_json(ds.at("normalization"));
   nlohmann::json tracker = tracks.tracker;
   tracker["objects"] = tracks.objects;
-  const nlohmann::json manifest = {
+  nlohmann::json manifest = {
       {"format", "histpol-policy-bundle"},
       {"format_version", kBundleFormatVersion},
       {"policy", config.to_json()},
@@ -139,6 +139,13 @@ ExportSummary export_bundle(const ExportOptions& o) {
                       {"trained_steps", trained_steps}}},
       {"files", {{"model.safetensors", {{"bytes", bytes.size()}, {"crc32", crc32_of(bytes)}}}}},
   };
+  if (config.wrist_camera) {
+    // The second image's camera: it rides on the TCP, so its pose is the hand-eye transform.
+    const std::string wrist_serial = e0.at("wrist_camera");
+    const store::CameraInfo& wrist = ep.camera(wrist_serial);
+    manifest["wrist_camera"] = {{"serial", wrist_serial}, {"width", wrist.width}, {"height", wrist.height}, {"K", flat(wrist.K)},
+                                {"T_tcp_cam", flat(wrist.T_tcp_cam)}};
+  }
   write_file_atomic(staged.path() / "bundle.json", manifest.dump(2) + "\n");
   staged.commit();
   return {model->num_parameters(), bytes.size(), config.policy};
@@ -184,6 +191,16 @@ Bundle load_bundle(const fs::path& dir) {
     b.camera.K = matrix_from<3, 3>(cam.at("K"), where, "camera.K");
     b.camera.T_base_cam = matrix_from<4, 4>(cam.at("T_base_cam"), where, "camera.T_base_cam");
     b.camera.depth_scale = cam.at("depth_scale");
+    if (b.config.wrist_camera) {
+      if (!m.contains("wrist_camera"))
+        throw Error("the policy reads a wrist image but the manifest names no wrist camera", ErrorContext{where, {}, "wrist_camera", hint});
+      const auto& wrist = m.at("wrist_camera");
+      b.wrist_camera.serial = wrist.at("serial");
+      b.wrist_camera.width = wrist.at("width");
+      b.wrist_camera.height = wrist.at("height");
+      b.wrist_camera.K = matrix_from<3, 3>(wrist.at("K"), where, "wrist_camera.K");
+      b.wrist_camera.T_tcp_cam = matrix_from<4, 4>(wrist.at("T_tcp_cam"), where, "wrist_camera.T_tcp_cam");
+    }
     b.workspace_min = matrix_from<3, 1>(m.at("workspace").at("min"), where, "workspace.min");
     b.workspace_max = matrix_from<3, 1>(m.at("workspace").at("max"), where, "workspace.max");
     if ((b.workspace_min.array() >= b.workspace_max.array()).any())

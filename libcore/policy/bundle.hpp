@@ -2,7 +2,8 @@
 // nothing from the training machine.
 //   BUNDLE/bundle.json        format and version, the policy architecture, normalisation,
 //                             horizon, control rate, camera (intrinsics, extrinsics, depth
-//                             scale), observation settings, safety workspace, tracker settings
+//                             scale; the wrist camera's too, for a policy that reads one),
+//                             observation settings, safety workspace, tracker settings
 //                             and tracked objects, provenance, and the weights' size and CRC-32
 //   BUNDLE/model.safetensors  the weights under PyTorch-style names (F32)
 // load_bundle() refuses a bundle whose manifest is malformed or from another format version,
@@ -31,7 +32,8 @@ struct BundleCamera {
   std::string serial;
   int width = 0, height = 0;
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  Eigen::Matrix4d T_base_cam = Eigen::Matrix4d::Identity();
+  Eigen::Matrix4d T_base_cam = Eigen::Matrix4d::Identity();  // fixed cameras
+  Eigen::Matrix4d T_tcp_cam = Eigen::Matrix4d::Identity();   // the wrist camera (rides on the TCP)
   double depth_scale = 1000.0;
 };
 
@@ -44,6 +46,7 @@ struct Bundle {
   double voxel_m = 0.005;
   int cloud_stride_px = 2;
   BundleCamera camera;
+  BundleCamera wrist_camera;               // config.wrist_camera: the second image's camera; else serial empty
   Eigen::Vector3d workspace_min = Eigen::Vector3d::Zero(), workspace_max = Eigen::Vector3d::Zero();
   std::string task;
   // The longest demonstration's robot phase (pre-loaded frames excluded), in seconds; deploy

@@ -16,6 +16,10 @@ ObservationTokens::ObservationTokens(const PolicyConfig& c)
   } else {
     image_encoder = std::make_unique<ImageEncoder>(c.image_width, c.image_height, c.cnn_channels, c.d_model);
     register_module("image_encoder", *image_encoder);
+    if (c.wrist_camera) {
+      wrist_image_encoder = std::make_unique<ImageEncoder>(c.image_width, c.image_height, c.cnn_channels, c.d_model);
+      register_module("wrist_image_encoder", *wrist_image_encoder);
+    }
   }
   if (c.uses_tracks()) {
     track_encoder = std::make_unique<TrackEncoder>(c.track);
@@ -65,6 +69,7 @@ Tokens ObservationTokens::forward(const Batch& b) const {
     obs_padding = padding;
   } else {
     parts.push_back(image_encoder->forward(Var(b.image)) + type(1));
+    if (wrist_image_encoder) parts.push_back(wrist_image_encoder->forward(Var(b.wrist_image)) + type(1));
   }
   if (track_encoder) parts.push_back(object_tokens(b) + type(2));
   Tokens out;

@@ -1,5 +1,6 @@
 // The token sequence every policy's transformer reads (paper Sec. III-D, Fig. 3 left):
-//   [proprioception] + [observation tokens: image grid or point-cloud cells] + [N object tokens]
+//   [proprioception] + [observation tokens: image grid (then the wrist image's grid, with
+//   config.wrist_camera) or point-cloud cells] + [N object tokens]
 // each with a token-type embedding. The object tokens exist only for the history-aware
 // policies (hist-*); the baselines get the same sequence without them.
 #pragma once
@@ -37,6 +38,9 @@ class ObservationTokens : public nn::Module {
 
   nn::Linear proprio_proj;
   std::unique_ptr<ImageEncoder> image_encoder;
+  // Its own weights (as Diffusion Policy gives each camera its own ResNet) and position
+  // embedding, which also tells its tokens from the global camera's.
+  std::unique_ptr<ImageEncoder> wrist_image_encoder;
   std::unique_ptr<CloudEncoder> cloud_encoder;
   std::unique_ptr<TrackEncoder> track_encoder;
   std::unique_ptr<nn::Linear> track_proj, object_pos;

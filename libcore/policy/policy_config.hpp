@@ -44,6 +44,10 @@ struct PolicyConfig {
   // Observation (fixed by the dataset).
   std::string obs = "image";
   int image_width = 128, image_height = 96;
+  // A second image from the wrist camera, at the same size, through its own encoder (the paper's
+  // 2D policies read it as an auxiliary input, Sec. IV-A). Set by datasets built with
+  // --wrist-camera; configs from before it read as false.
+  bool wrist_camera = false;
   int num_objects = 0, points_per_object = 0;
   // Backbone.
   int d_model = 128;

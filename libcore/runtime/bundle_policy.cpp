@@ -26,6 +26,7 @@ class BundlePolicy : public ChunkPolicy {
     spec_.camera_serial = bundle_.camera.serial;
     spec_.camera_width = bundle_.camera.width;
     spec_.camera_height = bundle_.camera.height;
+    spec_.wrist_camera_serial = bundle_.wrist_camera.serial;
     spec_.tracker = bundle_.tracker;
     spec_.sampling = bundle_.sampling;
     spec_.normalization = bundle_.normalization;

@@ -29,6 +29,7 @@ struct PolicySpec {
   std::vector<std::string> objects;        // tracked objects, in training order
   int points_per_object = 5;
   std::string camera_serial;               // the camera the tracks and observations come from
+  std::string wrist_camera_serial;         // the second image's camera (a wrist camera); empty: none
   perception::TrackerOptions tracker;      // the tracker the training tracks were made with
   dataset::Normalization normalization;
   // Added for deployment (defaults = the recording and `histpol track` defaults):

@@ -127,7 +127,11 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   eo.sim.width = spec.camera_width;
   eo.sim.height = spec.camera_height;
   eo.sim.control_hz = spec.control_hz;
-  eo.sim.wrist_camera = spec.camera_serial == sim::default_wrist_camera().serial;
+  const std::string sim_wrist = sim::default_wrist_camera().serial;
+  if (!spec.wrist_camera_serial.empty() && spec.wrist_camera_serial != sim_wrist)
+    throw Error("the policy reads wrist camera '" + spec.wrist_camera_serial + "', but the simulator's wrist camera is " + sim_wrist,
+                ErrorContext{"", {}, "wrist_camera", "train on demonstrations recorded with histpol sim record --wrist"});
+  eo.sim.wrist_camera = spec.camera_serial == sim_wrist || !spec.wrist_camera_serial.empty();
   eo.sim.max_episode_s = trial_time_limit_s(o.max_episode_s, spec);
   if (o.max_episode_s < 0) throw Error("--max-episode-s must be >= 0", ErrorContext{"", {}, "max_episode_s", "0 derives it from the demonstrations"});
   eo.sim.idle_stop_s = o.idle_stop_s;

@@ -97,14 +97,14 @@ void DeployRuntime::reset(uint64_t seed, sim::SimEnv& env) {
   if (auto* attached = dynamic_cast<SimAttachedPolicy*>(&policy_)) attached->attach(env);
 }
 
-const sim::CameraImage& DeployRuntime::camera(const sim::Observation& obs) const {
-  if (!spec_.camera_serial.empty())
-    for (const sim::CameraImage& c : obs.cameras)
-      if (c.camera.serial == spec_.camera_serial) return c;
-  if (!spec_.camera_serial.empty())
-    throw Error("no camera '" + spec_.camera_serial + "' in the observation", ErrorContext{"", obs.frame, "camera", {}});
-  return obs.cameras.front();
+const sim::CameraImage& DeployRuntime::camera(const sim::Observation& obs, const std::string& serial) const {
+  if (serial.empty()) return obs.cameras.front();
+  for (const sim::CameraImage& c : obs.cameras)
+    if (c.camera.serial == serial) return c;
+  throw Error("no camera '" + serial + "' in the observation", ErrorContext{"", obs.frame, "camera", {}});
 }
+
+const sim::CameraImage& DeployRuntime::camera(const sim::Observation& obs) const { return camera(obs, spec_.camera_serial); }
 
 void DeployRuntime::feed_tracker(const sim::Observation& obs) {
   if (!spec_.uses_tracks) return;
@@ -174,6 +174,8 @@ void DeployRuntime::query(const sim::Observation& obs) {
   s.frame = obs.frame;
   if (spec_.obs == "image") {
     s.image = dataset::image_observation(cam.color_bgr, spec_.image_width, spec_.image_height);
+    if (!spec_.wrist_camera_serial.empty())
+      s.wrist_image = dataset::image_observation(camera(obs, spec_.wrist_camera_serial).color_bgr, spec_.image_width, spec_.image_height);
   } else {
     const auto pinhole = geometry::PinholeCamera::from_K(cam.camera.K(), cam.camera.width, cam.camera.height);
     s.cloud = dataset::cloud_observation(cam.color_bgr, cam.depth_mm, pinhole, 1000.0, cam.camera.T_base_cam.matrix(), norm,

@@ -74,7 +74,8 @@ class DeployRuntime : public sim::Policy {
  private:
   void feed_tracker(const sim::Observation& obs);
   void query(const sim::Observation& obs);
-  const sim::CameraImage& camera(const sim::Observation& obs) const;
+  const sim::CameraImage& camera(const sim::Observation& obs) const;  // the policy's main camera
+  const sim::CameraImage& camera(const sim::Observation& obs, const std::string& serial) const;  // empty: the first
 
   ChunkPolicy& policy_;
   const PolicySpec spec_;

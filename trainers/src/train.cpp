@@ -117,6 +117,7 @@ nlohmann::json resolve_config(const TrainOptions& o, const dataset::TrackDataset
   pj["obs"] = dc.at("obs");
   pj["image_width"] = dc.at("image_size")[0];
   pj["image_height"] = dc.at("image_size")[1];
+  pj["wrist_camera"] = dc.value("wrist_camera", false);
   const auto& episodes = dc.at("episodes");
   const auto& e0 = episodes.at(0);
   pj["num_objects"] = e0.at("objects").size();
@@ -138,7 +139,7 @@ nlohmann::json resolve_config(const TrainOptions& o, const dataset::TrackDataset
       if (key != "policy" && key != "train")
         throw Error("unknown top-level key '" + key + "' (expected \"policy\" and \"train\")", ErrorContext{o.config_file.string(), {}, key, {}});
     if (file.contains("policy")) {
-      for (const char* fixed : {"horizon", "obs", "image_width", "image_height", "num_objects", "points_per_object"})
+      for (const char* fixed : {"horizon", "obs", "image_width", "image_height", "wrist_camera", "num_objects", "points_per_object"})
         if (file["policy"].contains(fixed) && file["policy"][fixed] != pj[fixed])
           throw Error(std::string("'policy.") + fixed + "' is fixed by the dataset (" + pj[fixed].dump() + ")",
                       ErrorContext{o.config_file.string(), {}, std::string("policy.") + fixed, "remove it from the config"});
