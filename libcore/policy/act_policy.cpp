@@ -2,7 +2,6 @@
 // optional CVAE style latent.
 #include "libcore/policy/act_policy.hpp"
 
-#include <cstring>
 
 #include "libcore/nn/init.hpp"
 #include "libcore/nn/positional.hpp"
@@ -15,19 +14,6 @@ namespace {
 constexpr uint64_t kLatentNoiseSalt = 0x5DEECE66D1234567ull;
 constexpr uint64_t kPriorSampleSalt = 0x2545F4914F6CDD1Dull;
 
-Var proprio_input(const PolicyConfig& c, const Batch& b) {
-  return c.use_proprio ? Var(b.proprio) : Var(ag::Tensor::zeros(b.proprio.shape(), b.proprio.dtype()));
-}
-
-// [B, L] padding -> [B, L + 1] with a leading never-padding column (the latent token).
-ag::Tensor prepend_unpadded_column(const ag::Tensor& padding) {
-  if (!padding.defined()) return padding;
-  const int64_t B = padding.size(0), L = padding.size(1);
-  ag::Tensor out = ag::Tensor::zeros({B, L + 1}, ag::DType::kU8);
-  for (int64_t i = 0; i < B; ++i)
-    std::memcpy(out.data<uint8_t>() + i * (L + 1) + 1, padding.data<uint8_t>() + i * L, static_cast<size_t>(L));
-  return out;
-}
 }  // namespace
 
 ActStyleEncoder::ActStyleEncoder(const PolicyConfig& c)
@@ -80,7 +66,7 @@ Var ActPolicy::forward(const Batch& b, const Var& latent) const {
     const Var z = latent.defined() ? latent : Var(ag::Tensor::zeros({b.size, config_.act_latent_dim}, t.tokens.dtype()));
     const Var token = ag::reshape(latent_out_proj->forward(z), {b.size, 1, config_.d_model});
     t.tokens = ag::concat({token, t.tokens}, 1);
-    t.padding = prepend_unpadded_column(t.padding);
+    t.padding = widen_padding(t.padding, 1, 0);  // the latent token never pads
   }
   const Var memory = encoder.forward(t.tokens, t.padding);
   const Var queries = ag::expand(ag::reshape(query_embed, {1, config_.horizon, config_.d_model}),

@@ -45,6 +45,19 @@ ag::Tensor object_position_encoding(const ag::Tensor& positions, int64_t d_model
   return nn::sinusoidal_encoding_3d_padded(xyz, d_model, kObjectPositionScale, ag::DType::kF32).reshape({B, N, d_model});
 }
 
+Var proprio_input(const PolicyConfig& c, const Batch& b) {
+  return c.use_proprio ? Var(b.proprio) : Var(ag::Tensor::zeros(b.proprio.shape(), b.proprio.dtype()));
+}
+
+ag::Tensor widen_padding(const ag::Tensor& padding, int64_t leading, int64_t trailing) {
+  if (!padding.defined()) return padding;
+  const int64_t B = padding.size(0), M = padding.size(1), L = leading + M + trailing;
+  ag::Tensor out = ag::Tensor::zeros({B, L}, ag::DType::kU8);
+  for (int64_t i = 0; i < B; ++i)
+    std::memcpy(out.data<uint8_t>() + i * L + leading, padding.data<uint8_t>() + i * M, static_cast<size_t>(M));
+  return out;
+}
+
 Var ObservationTokens::object_tokens(const Batch& b) const {
   const int64_t B = b.size, N = config_.num_objects, K = config_.points_per_object;
   Var tracks = b.track_tokens.defined() ? Var(b.track_tokens) : track_encoder->forward(Var(b.track_patches), b.track_mask);  // [B*N*K, td]
@@ -60,8 +73,7 @@ Tokens ObservationTokens::forward(const Batch& b) const {
   const int64_t B = b.size;
   auto type = [&](int64_t id) { return ag::reshape(ag::slice(token_type.weight, 0, id, id + 1), {1, 1, config_.d_model}); };
   std::vector<Var> parts;
-  const Var proprio = config_.use_proprio ? Var(b.proprio) : Var(ag::Tensor::zeros(b.proprio.shape(), b.proprio.dtype()));
-  parts.push_back(ag::reshape(proprio_proj.forward(proprio), {B, 1, config_.d_model}) + type(0));
+  parts.push_back(ag::reshape(proprio_proj.forward(proprio_input(config_, b)), {B, 1, config_.d_model}) + type(0));
   ag::Tensor obs_padding;
   if (cloud_encoder) {
     auto [cells, padding] = cloud_encoder->forward(b.cloud, b.cloud_offsets);
@@ -74,12 +86,8 @@ Tokens ObservationTokens::forward(const Batch& b) const {
   if (track_encoder) parts.push_back(object_tokens(b) + type(2));
   Tokens out;
   out.tokens = ag::concat(parts, 1);
-  if (obs_padding.defined()) {
-    const int64_t L = out.tokens.size(1), M = obs_padding.size(1);
-    out.padding = ag::Tensor::zeros({B, L}, ag::DType::kU8);
-    for (int64_t i = 0; i < B; ++i)
-      std::memcpy(out.padding.data<uint8_t>() + i * L + 1, obs_padding.data<uint8_t>() + i * M, static_cast<size_t>(M));
-  }
+  // The cloud cells are the only tokens that pad: after the proprioception, before the objects.
+  if (obs_padding.defined()) out.padding = widen_padding(obs_padding, 1, out.tokens.size(1) - 1 - obs_padding.size(1));
   return out;
 }
 

@@ -29,6 +29,13 @@ inline constexpr double kObjectPositionScale = 100.0;
 // first d_model / 6 * 6 channels, zeros after (track.object_position_encoding "sinusoidal").
 ag::Tensor object_position_encoding(const ag::Tensor& positions, int64_t d_model);
 
+// The proprioception the policy reads: the batch's, or zeros without config.use_proprio.
+Var proprio_input(const PolicyConfig& config, const Batch& batch);
+
+// A [B, M] padding mask (1 = padding) widened to [B, leading + M + trailing] by never-padded
+// columns before and after it (the tokens around the masked ones). Undefined stays undefined.
+ag::Tensor widen_padding(const ag::Tensor& padding, int64_t leading, int64_t trailing);
+
 class ObservationTokens : public nn::Module {
  public:
   explicit ObservationTokens(const PolicyConfig& config);

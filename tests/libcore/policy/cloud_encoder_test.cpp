@@ -1,5 +1,6 @@
 // The point-cloud encoder: cell grouping and the token budget, padding invariance across a
-// batch, and a float64 Jacobian check over every parameter.
+// batch, a float64 Jacobian check over every parameter, and the cells' place in the token
+// sequence's padding mask.
 #include <gtest/gtest.h>
 
 #include <random>
@@ -7,6 +8,7 @@
 #include "libcore/autograd/gradcheck.hpp"
 #include "libcore/nn/init.hpp"
 #include "libcore/policy/cloud_encoder.hpp"
+#include "libcore/policy/observation_tokens.hpp"
 
 namespace histpol::policy {
 namespace {
@@ -91,6 +93,19 @@ TEST(CloudEncoder, JacobianOverEveryParameter) {
   const auto r = ag::check_jacobian(leaves, [&] { return enc.forward(cloud, offsets).first; });
   EXPECT_TRUE(r.ok) << r.report << " (max error " << r.max_abs_error << ")";
   EXPECT_GT(r.checked, 1000);
+}
+
+// The mask marks the padded cells only: the columns before (proprioception) and after (the
+// object tokens) never pad.
+TEST(WidenPadding, PlacesTheMaskBetweenNeverPaddedColumns) {
+  ag::Tensor mask = ag::Tensor::zeros({2, 3}, ag::DType::kU8);
+  mask.data<uint8_t>()[2] = 1;  // sample 0: its third cell pads
+  mask.data<uint8_t>()[4] = 1;  // sample 1: its second and third
+  mask.data<uint8_t>()[5] = 1;
+  const ag::Tensor wide = widen_padding(mask, 1, 2);
+  ASSERT_EQ(wide.shape(), (ag::Shape{2, 6}));
+  EXPECT_EQ(wide.to_vector(), (std::vector<double>{0, 0, 0, 1, 0, 0, 0, 0, 1, 1, 0, 0}));
+  EXPECT_FALSE(widen_padding(ag::Tensor(), 1, 0).defined());
 }
 
 }  // namespace
