@@ -49,6 +49,16 @@ Eigen::Matrix<double, R, C> matrix_from(const nlohmann::json& j, const std::stri
   return m;
 }
 
+// The fields every bundle camera has: serial, image size and intrinsics.
+BundleCamera camera_from(const nlohmann::json& j, const std::string& where, const std::string& field) {
+  BundleCamera c;
+  c.serial = j.at("serial");
+  c.width = j.at("width");
+  c.height = j.at("height");
+  c.K = matrix_from<3, 3>(j.at("K"), where, field + ".K");
+  return c;
+}
+
 }  // namespace
 
 ExportSummary export_bundle(const ExportOptions& o) {
@@ -185,20 +195,14 @@ Bundle load_bundle(const fs::path& dir) {
     b.voxel_m = obs.at("voxel_m");
     b.cloud_stride_px = obs.at("cloud_stride_px");
     const auto& cam = m.at("camera");
-    b.camera.serial = cam.at("serial");
-    b.camera.width = cam.at("width");
-    b.camera.height = cam.at("height");
-    b.camera.K = matrix_from<3, 3>(cam.at("K"), where, "camera.K");
+    b.camera = camera_from(cam, where, "camera");
     b.camera.T_base_cam = matrix_from<4, 4>(cam.at("T_base_cam"), where, "camera.T_base_cam");
     b.camera.depth_scale = cam.at("depth_scale");
     if (b.config.wrist_camera) {
       if (!m.contains("wrist_camera"))
         throw Error("the policy reads a wrist image but the manifest names no wrist camera", ErrorContext{where, {}, "wrist_camera", hint});
       const auto& wrist = m.at("wrist_camera");
-      b.wrist_camera.serial = wrist.at("serial");
-      b.wrist_camera.width = wrist.at("width");
-      b.wrist_camera.height = wrist.at("height");
-      b.wrist_camera.K = matrix_from<3, 3>(wrist.at("K"), where, "wrist_camera.K");
+      b.wrist_camera = camera_from(wrist, where, "wrist_camera");
       b.wrist_camera.T_tcp_cam = matrix_from<4, 4>(wrist.at("T_tcp_cam"), where, "wrist_camera.T_tcp_cam");
     }
     b.workspace_min = matrix_from<3, 1>(m.at("workspace").at("min"), where, "workspace.min");

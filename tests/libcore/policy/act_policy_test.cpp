@@ -29,18 +29,7 @@ double train_and_loss(const std::string& name) {
   ag::manual_seed(1);
   const PolicyConfig c = small_config(name);
   ActPolicy policy(c);
-  nn::FlatParameters flat(policy);
-  optim::AdamW adam(flat, {.lr = 3e-3, .weight_decay = 0});
-  const Batch batch = collate({ambiguous_sample(c, -1, 23), ambiguous_sample(c, +1, 30)}, c, true);
-  double loss = 0;
-  for (int step = 0; step < 150; ++step) {
-    flat.zero_grad();
-    ag::Var l = policy.loss(batch);
-    loss = l.item();
-    l.backward();
-    adam.step();
-  }
-  return loss;
+  return test::fit_batch(policy, collate({ambiguous_sample(c, -1, 23), ambiguous_sample(c, +1, 30)}, c, true));
 }
 
 TEST(ActPolicy, HistoryDisambiguatesIdenticalObservations) {
@@ -241,17 +230,8 @@ TEST(ActCvae, TheLatentCarriesWhichWayEachDemonstrationWent) {
   c.act_latent_dim = 4;
   c.act_kl_weight = 1e-3;  // small: in this test the latent must be worth its cost
   ActPolicy policy(c);
-  nn::FlatParameters flat(policy);
-  optim::AdamW adam(flat, {.lr = 3e-3, .weight_decay = 0});
   const dataset::Sample left = ambiguous_sample(c, -1, 23), right = ambiguous_sample(c, +1, 23);
-  Batch batch = collate({left, right}, c, true);
-  for (int step = 0; step < 300; ++step) {
-    batch.seed = static_cast<uint64_t>(step);
-    flat.zero_grad();
-    ag::Var l = policy.loss(batch);
-    l.backward();
-    adam.step();
-  }
+  test::fit_batch(policy, collate({left, right}, c, true), 300);
   policy.eval();
   ag::NoGradGuard no_grad;
   // Each sample's own posterior mean reproduces its own chunk.

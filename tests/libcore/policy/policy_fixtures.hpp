@@ -1,5 +1,6 @@
-// Shared by the policy tests: a configuration small enough to train in a test, and the memory
-// problem in its smallest form (the same observation after two different pasts).
+// Shared by the policy tests: a configuration small enough to train in a test, the memory
+// problem in its smallest form (the same observation after two different pasts), and a loop
+// that fits one batch.
 #pragma once
 
 #include <string>
@@ -7,6 +8,10 @@
 #include <opencv2/core.hpp>
 
 #include "libcore/dataset/dataset.hpp"
+#include "libcore/nn/flat_parameters.hpp"
+#include "libcore/optim/optim.hpp"
+#include "libcore/policy/batch.hpp"
+#include "libcore/policy/policy.hpp"
 #include "libcore/policy/policy_config.hpp"
 
 namespace histpol::policy::test {
@@ -61,6 +66,23 @@ inline dataset::Sample ambiguous_observation(const PolicyConfig& c, float sign, 
       }
   s.track_position.assign(static_cast<size_t>(c.num_objects) * c.points_per_object * 3, 0.f);  // now identical
   return s;
+}
+
+// Fits `policy` to `batch` by `steps` AdamW steps (lr 3e-3, no weight decay), each with its own
+// batch seed as in training (the noise of ACT's latent and the diffusion heads); the last loss.
+inline double fit_batch(Policy& policy, Batch batch, int steps = 150) {
+  nn::FlatParameters flat(policy);
+  optim::AdamW adam(flat, {.lr = 3e-3, .weight_decay = 0});
+  double loss = 0;
+  for (int step = 0; step < steps; ++step) {
+    batch.seed = static_cast<uint64_t>(step);
+    flat.zero_grad();
+    ag::Var l = policy.loss(batch);
+    loss = l.item();
+    l.backward();
+    adam.step();
+  }
+  return loss;
 }
 
 }  // namespace histpol::policy::test

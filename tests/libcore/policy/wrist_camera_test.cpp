@@ -6,9 +6,7 @@
 #include <algorithm>
 
 #include "libcore/base/error.hpp"
-#include "libcore/nn/flat_parameters.hpp"
 #include "libcore/nn/init.hpp"
-#include "libcore/optim/optim.hpp"
 #include "libcore/policy/act_policy.hpp"
 #include "libcore/policy/diffusion_policy.hpp"
 #include "libcore/policy/observation_tokens.hpp"
@@ -36,18 +34,7 @@ double fit(PolicyConfig c) {
   nn::manual_seed(1);
   ag::manual_seed(1);
   ActPolicy policy(c);
-  nn::FlatParameters flat(policy);
-  optim::AdamW adam(flat, {.lr = 3e-3, .weight_decay = 0});
-  const Batch batch = collate({wrist_sample(c, -1), wrist_sample(c, +1)}, c, true);
-  double loss = 0;
-  for (int step = 0; step < 150; ++step) {
-    flat.zero_grad();
-    ag::Var l = policy.loss(batch);
-    loss = l.item();
-    l.backward();
-    adam.step();
-  }
-  return loss;
+  return test::fit_batch(policy, collate({wrist_sample(c, -1), wrist_sample(c, +1)}, c, true));
 }
 
 TEST(WristCamera, ThePolicyReadsTheWristImage) {
