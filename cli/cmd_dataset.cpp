@@ -21,11 +21,11 @@ int run_dataset(DatasetArgs& a) {
   if (a.json) {
     std::cout << nlohmann::json{{"episodes_train", s.episodes_train}, {"episodes_val", s.episodes_val},
                                 {"samples_train", s.samples_train}, {"samples_val", s.samples_val},
-                                {"frames", s.frames}, {"elapsed_s", s.elapsed_s}}.dump(2)
+                                {"frames", s.frames}, {"wrist_camera", a.options.wrist_camera}, {"elapsed_s", s.elapsed_s}}.dump(2)
               << "\n";
   } else {
-    std::printf("dataset (%s obs): %d train / %d val episodes, %lld / %lld samples, %lld frames cached in %.1f s\n",
-                a.options.obs.c_str(), s.episodes_train, s.episodes_val, static_cast<long long>(s.samples_train),
+    std::printf("dataset (%s obs%s): %d train / %d val episodes, %lld / %lld samples, %lld frames cached in %.1f s\n",
+                a.options.obs.c_str(), a.options.wrist_camera ? " + wrist camera" : "", s.episodes_train, s.episodes_val, static_cast<long long>(s.samples_train),
                 static_cast<long long>(s.samples_val), static_cast<long long>(s.frames), s.elapsed_s);
   }
   return kExitOk;
