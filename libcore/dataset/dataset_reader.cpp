@@ -119,9 +119,9 @@ Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, co
     std::uniform_int_distribution<int> shift(-aug.image_shift_px, aug.image_shift_px);
     const int dx = shift(rng), dy = shift(rng);
     s.image = shift_image(s.image, dx, dy);
-    // The wrist image gets its own shift (DrQ shifts every image independently). It needs no
-    // SE(3) warp: the transform moves the arm with the objects, so the view from the hand is
-    // unchanged but for the table's edges.
+    // The wrist image gets its own shift (DrQ shifts every image independently). The SE(3)
+    // transform moves the arm with the objects, so they keep their place in the view from the
+    // hand; the table under them does not move, and no warp of this image could show that.
     if (!s.wrist_image.empty()) {
       const int wx = shift(rng), wy = shift(rng);
       s.wrist_image = shift_image(s.wrist_image, wx, wy);
