@@ -2,6 +2,7 @@
 // (the cheapest tracker): the fixture of the wrist-camera dataset, export and deploy tests.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -11,6 +12,7 @@
 namespace histpol::test {
 
 inline constexpr int kWristStoreWidth = 160, kWristStoreHeight = 120;
+inline constexpr uint64_t kWristStoreSeed = 5;  // episode k has seed kWristStoreSeed + k
 
 // Records `episodes` episodes of `task` at 160 x 120 under root/rec (with the wrist camera
 // unless `wrist` is false) and returns the tracked store root/store; tracks are variant "ee".
@@ -19,7 +21,7 @@ inline std::filesystem::path wrist_store(const std::filesystem::path& root, cons
   sim::RecordOptions r;
   r.task = task;
   r.episodes = episodes;
-  r.seed = 5;
+  r.seed = kWristStoreSeed;
   r.out = root / "rec";
   r.width = kWristStoreWidth;
   r.height = kWristStoreHeight;

@@ -1,10 +1,12 @@
 // A policy with the wrist camera from the simulator's recording to its deployment: the dataset
 // flag reaches the trained config, the bundle names the wrist camera, the deploy runtime renders
-// it and hands each query the wrist image, and a manifest without it is refused.
+// it and hands each query the wrist image (on a recorded scene, the very frames the dataset
+// cached), and a manifest without it is refused.
 #include <gtest/gtest.h>
 
 #include <opencv2/core.hpp>
 
+#include "formats/npy/npy_mmap.hpp"
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/dataset/dataset.hpp"
@@ -84,6 +86,7 @@ TEST(WristExport, TheBundleNamesTheWristCameraAndDeployFeedsIt) {
   DeployOptions o;
   o.task = "add_salt";
   o.trials = 1;
+  o.seed = test::kWristStoreSeed;  // the scene of the recording's first episode
   o.max_episode_s = 2.0;
   o.progress = false;
   const DeployReport r = run_deploy(o, policy);
@@ -93,6 +96,15 @@ TEST(WristExport, TheBundleNamesTheWristCameraAndDeployFeedsIt) {
     ASSERT_EQ(s.wrist_image.cols, 32);
     ASSERT_EQ(s.wrist_image.rows, 24);
     EXPECT_GT(cv::norm(s.wrist_image, s.image, cv::NORM_L1), 0) << "the wrist camera's view, not the global one";
+  }
+  // Until the policy first moves the arm, the trial replays the recorded episode of its seed: the
+  // first query's two images are byte for byte the dataset's cached frames.
+  const dataset::Sample& first = policy.inputs.front();
+  for (const auto& [file, image] : {std::pair{"obs_image.npy", &first.image}, std::pair{"obs_wrist_image.npy", &first.wrist_image}}) {
+    const npy::MappedArray cached(wrist_run().ds / "episodes" / "episode_0000" / file);
+    const uint8_t* frame = cached.data() + first.frame * 24 * 32 * 3;
+    const cv::Mat recorded(24, 32, CV_8UC3, const_cast<uint8_t*>(frame));
+    EXPECT_EQ(cv::norm(*image, recorded, cv::NORM_INF), 0) << file << " at frame " << first.frame;
   }
   // The deployed inputs predict as the dataset's do: a dataset sample through the same policy
   // gives the network's own output.
