@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <opencv2/core.hpp>
 
 #include "formats/store/store.hpp"
 #include "formats/store/store_validate.hpp"
@@ -10,6 +11,7 @@
 #include "libcore/dataset/rotation6d.hpp"
 #include "libcore/runtime/deploy.hpp"
 #include "libcore/runtime/scripted_policy.hpp"
+#include "libcore/sim/renderer.hpp"
 #include "tests/support/scratch.hpp"
 
 namespace histpol::runtime {
@@ -279,6 +281,33 @@ TEST(Deploy, RecordWritesEveryRolloutAsAValidStoreEpisode) {
   store::ValidateOptions vo;
   EXPECT_TRUE(store::validate_store(store_dir, vo).ok());
   fs::remove_all(store_dir);
+}
+
+// A policy reading a wrist camera gets the simulator's wrist view in every query; one naming
+// another wrist camera is refused before any trial runs.
+TEST(Deploy, AWristCameraPolicyGetsTheWristViewAndAnUnknownOneIsRefused) {
+  PolicySpec spec = probe_spec("add_salt");
+  spec.wrist_camera_serial = sim::default_wrist_camera().serial;
+  ProbePolicy probe(spec, 0.004);
+  DeployOptions o = quick("add_salt", 1);
+  o.max_episode_s = 1.5;
+  run_deploy(o, probe);
+  ASSERT_GE(probe.samples.size(), 2u);
+  for (const dataset::Sample& s : probe.samples) {
+    ASSERT_EQ(s.wrist_image.size(), s.image.size());
+    EXPECT_GT(cv::norm(s.wrist_image, s.image, cv::NORM_L1), 0);
+  }
+  EXPECT_GT(cv::norm(probe.samples.front().wrist_image, probe.samples.back().wrist_image, cv::NORM_L1), 0)
+      << "the view moves with the hand";
+  spec.wrist_camera_serial = "000000000000";
+  ProbePolicy other(spec);
+  try {
+    run_deploy(o, other);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("wrist camera '000000000000'"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(other.samples.empty()) << "refused before the first trial";
 }
 
 }  // namespace
