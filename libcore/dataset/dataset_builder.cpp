@@ -70,11 +70,11 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
   DatasetSummary summary;
   for (const auto& name : names) {
     const store::Episode ep = st.episode(name);
+    const std::string wrist_serial = o.wrist_camera ? wrist_camera_serial(ep) : std::string();  // before the slow reads
     const perception::TrackSet tracks = perception::read_tracks(perception::track_file_path(ep.dir(), o.tracks));
     const std::string serial = o.camera.empty() ? tracks.camera : o.camera;
     const store::CameraInfo& cam = ep.camera(serial);
-    const std::string wrist_serial = o.wrist_camera ? wrist_camera_serial(ep) : std::string();
-    if (wrist_serial == serial)
+    if (!wrist_serial.empty() && wrist_serial == serial)
       throw Error("the main camera is the wrist camera; --wrist-camera adds the wrist camera beside a fixed one",
                   ErrorContext{ep.dir().string(), {}, "camera", "track and observe in the global camera"});
     const int64_t T = ep.num_frames();

@@ -88,3 +88,16 @@ TEST(Cli, TrainExportDeployRefuseBadInputsWithOneMessage) {
   EXPECT_NE(dep.err.find("format version 7"), std::string::npos) << dep.err;
   EXPECT_EQ(std::count(dep.err.begin(), dep.err.end(), '\n'), 1) << dep.err;
 }
+
+TEST(Cli, DatasetWristCameraOfAStoreWithoutOneIsOneClearError) {
+  const fs::path dir = scratch("wrist");
+  const std::string src = std::string(HISTPOL_SOURCE_DIR) + "/sample_data/rise";
+  ASSERT_EQ(run("ingest " + src + " --out " + (dir / "store").string() + " --quiet").code, 0);
+  const Result r = run("dataset " + (dir / "store").string() + " --out " + (dir / "ds").string() + " --wrist-camera --quiet");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("no wrist camera"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("histpol sim record --wrist"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "ds" / "dataset.json"));
+  EXPECT_NE(run("help dataset").out.find("--wrist-camera"), std::string::npos);
+}
