@@ -2,7 +2,6 @@
 // optional CVAE style latent.
 #include "libcore/policy/act_policy.hpp"
 
-
 #include "libcore/nn/init.hpp"
 #include "libcore/nn/positional.hpp"
 #include "libcore/policy/diffusion_schedule.hpp"
@@ -13,7 +12,6 @@ namespace {
 // Decorrelates the latent's sampling noise from the other users of the step seed.
 constexpr uint64_t kLatentNoiseSalt = 0x5DEECE66D1234567ull;
 constexpr uint64_t kPriorSampleSalt = 0x2545F4914F6CDD1Dull;
-
 }  // namespace
 
 ActStyleEncoder::ActStyleEncoder(const PolicyConfig& c)
