@@ -65,6 +65,9 @@ TrackDataset TrackDataset::open(const fs::path& dir) {
     for (int64_t p = 0; p < ts[0] * ts[1]; ++p) ep->plane_z += xyz[p * ts[2] * 3 + 2] / static_cast<double>(ts[0] * ts[1]);
     if (d.obs_ == "image") ep->images.emplace(ed / "obs_image.npy");
     if (d.config_.value("wrist_camera", false)) {
+      if (!ep->images)
+        throw Error("wrist_camera is set in a dataset without images (obs '" + d.obs_ + "')",
+                    ErrorContext{(dir / "dataset.json").string(), {}, "wrist_camera", "rebuild the dataset"});
       ep->wrist_images.emplace(ed / "obs_wrist_image.npy");
       if (ep->wrist_images->shape() != ep->images->shape())
         throw Error("obs_wrist_image.npy and obs_image.npy differ in shape", ErrorContext{ed.string(), {}, "obs_wrist_image", "rebuild the dataset"});

@@ -7,6 +7,7 @@
 
 #include "formats/npy/npy_mmap.hpp"
 #include "formats/store/store.hpp"
+#include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/dataset/observation.hpp"
@@ -132,6 +133,18 @@ TEST(WristDataset, IsRefusedForCloudsTheWristAsMainCameraAndStoresWithoutOne) {
   EXPECT_NE(e.find("no wrist camera"), std::string::npos) << e;
   EXPECT_NE(e.find("sim record --wrist"), std::string::npos) << e;
   EXPECT_FALSE(fs::exists(bare_root / "ds" / "dataset.json")) << "nothing half-written";
+  // A dataset.json that claims a wrist image for a cloud dataset is refused on open, not read.
+  const fs::path edited = test::scratch_dir("wrist_dataset_edited");
+  fs::copy(fixture().ds, edited / "ds", fs::copy_options::recursive);
+  nlohmann::json config = nlohmann::json::parse(read_file(edited / "ds" / "dataset.json"));
+  config["obs"] = "cloud";
+  write_file_atomic(edited / "ds" / "dataset.json", config.dump());
+  try {
+    TrackDataset::open(edited / "ds");
+    FAIL() << "expected an error";
+  } catch (const Error& err) {
+    EXPECT_NE(std::string(err.what()).find("wrist_camera"), std::string::npos) << err.what();
+  }
 }
 
 }  // namespace
