@@ -34,7 +34,8 @@ int run_train(TrainArgs& a) {
   if (a.json) {
     std::cout << nlohmann::json{{"policy", s.config.policy}, {"steps", s.steps}, {"resumed_from", s.resumed_from},
                                 {"train_loss", s.train_loss}, {"val_loss", s.val_loss}, {"seconds", s.seconds},
-                                {"steps_per_s", s.steps_per_s}, {"parameters", s.parameters}, {"run", o.out.string()}}.dump(2)
+                                {"steps_per_s", s.steps_per_s}, {"parameters", s.parameters}, {"run", o.out.string()},
+                                {"warnings", s.warnings}}.dump(2)
               << "\n";
   } else {
     std::printf("train %s: %lld steps%s, %lld parameters, train loss %.4f, val loss %s, %.1f s (%.2f steps/s) -> %s\n",

@@ -139,5 +139,55 @@ TEST(Train, ConfigFileErrorsNameTheKey) {
   EXPECT_NE(message("{not json").find("invalid JSON"), std::string::npos);
 }
 
+TEST(Train, ConfigWarningsNameTheSettingThatDoesNothingOrHurts) {
+  auto policy = [](const std::string& name, bool wrist = false) {
+    policy::PolicyConfig c;
+    c.policy = name;
+    c.obs = (name == "hist-rise" || name == "rise") ? "cloud" : "image";
+    c.wrist_camera = wrist;
+    return c;
+  };
+  TrainConfig se3;
+  se3.se3_augment = true;
+  TrainConfig plain;
+  // The measured recipes warn about nothing.
+  EXPECT_TRUE(config_warnings(policy("hist-act"), se3).empty());
+  EXPECT_TRUE(config_warnings(policy("hist-rise"), se3).empty());
+  EXPECT_TRUE(config_warnings(policy("rise"), se3).empty());
+  EXPECT_TRUE(config_warnings(policy("act", true), plain).empty());
+  EXPECT_TRUE(config_warnings(policy("hist-dp", true), plain).empty());
+
+  auto only = [](const std::vector<std::string>& w, const std::string& key) {
+    return w.size() == 1 && w[0].find(key) != std::string::npos;
+  };
+  const auto wrist = config_warnings(policy("hist-act", true), se3);
+  EXPECT_TRUE(only(wrist, "train.se3_augment")) << testing::PrintToString(wrist);
+  EXPECT_NE(wrist[0].find("wrist"), std::string::npos);
+  TrainConfig shifted_image = plain;
+  shifted_image.image_shift_px = 4;
+  EXPECT_TRUE(only(config_warnings(policy("rise"), shifted_image), "train.image_shift_px"));
+  EXPECT_TRUE(config_warnings(policy("act"), shifted_image).empty());
+  TrainConfig warp_alone = plain;
+  warp_alone.se3_warp_image = true;
+  EXPECT_TRUE(only(config_warnings(policy("hist-act"), warp_alone), "without train.se3_augment"));
+  TrainConfig warp = se3;
+  warp.se3_warp_image = true;
+  EXPECT_TRUE(config_warnings(policy("act"), warp).empty());  // the warped image agrees with the shift
+  EXPECT_TRUE(only(config_warnings(policy("hist-rise"), warp), "point-cloud"));
+  EXPECT_TRUE(only(config_warnings(policy("act"), se3), "Markovian"));
+  EXPECT_TRUE(only(config_warnings(policy("dp"), se3), "Markovian"));
+}
+
+TEST(Train, TheSummaryCarriesTheConfigWarningsAndTrainingGoesOn) {
+  TrainOptions o = tiny_run("warned", "act");
+  o.train.steps = 2;
+  o.train.se3_augment = true;
+  const TrainSummary s = run_training(o);
+  EXPECT_EQ(s.steps, 2);
+  ASSERT_EQ(s.warnings.size(), 1u);
+  EXPECT_NE(s.warnings[0].find("train.se3_augment"), std::string::npos);
+  EXPECT_TRUE(fs::exists(o.out / "model.safetensors"));
+}
+
 }  // namespace
 }  // namespace histpol::trainers

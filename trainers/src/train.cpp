@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -217,6 +218,27 @@ void write_losses_csv(const fs::path& path, const LossLog& log) {
 
 }  // namespace
 
+std::vector<std::string> config_warnings(const policy::PolicyConfig& policy, const TrainConfig& train) {
+  std::vector<std::string> out;
+  if (policy.wrist_camera && train.se3_augment)
+    out.push_back(
+        "train.se3_augment moves the actions but not the wrist camera's view of the table; on swap_hard the two together "
+        "made 2 of 46 first grasps against 14 of 46 with the shift alone (docs/policies.md, \"The wrist camera\"). "
+        "Set train.se3_augment to false, or build the dataset without --wrist-camera");
+  if (policy.uses_cloud() && train.image_shift_px > 0)
+    out.push_back("train.image_shift_px has no effect on the point-cloud policy " + policy.policy + "; remove it from the config");
+  if (train.se3_warp_image && (policy.uses_cloud() || !train.se3_augment))
+    out.push_back(std::string("train.se3_warp_image has no effect ") +
+                  (policy.uses_cloud() ? "on the point-cloud policy " + policy.policy + " (its cloud moves with the shift anyway)"
+                                       : "without train.se3_augment") +
+                  "; remove it or set train.se3_augment to true");
+  if (train.se3_augment && !policy.uses_cloud() && !policy.uses_tracks() && !train.se3_warp_image)
+    out.push_back("train.se3_augment shifts the actions of the Markovian image policy " + policy.policy +
+                  " while its image stays put, and it has no tracks to learn the shift from (docs/policies.md, "
+                  "\"Augmentation\"); set train.se3_warp_image to true or train.se3_augment to false");
+  return out;
+}
+
 TrainSummary run_training(const TrainOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   const dataset::TrackDataset ds = dataset::TrackDataset::open(o.dataset);
@@ -271,6 +293,8 @@ TrainSummary run_training(const TrainOptions& o) {
   }
 
   TrainSummary summary;
+  summary.warnings = config_warnings(pc, tc);
+  for (const auto& w : summary.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
   summary.resumed_from = state.step;
   summary.parameters = flat.size();
   summary.config = pc;

@@ -13,6 +13,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -76,7 +77,12 @@ struct TrainSummary {
   double steps_per_s = 0;
   int64_t parameters = 0;
   policy::PolicyConfig config;
+  std::vector<std::string> warnings;   // config_warnings, also printed to stderr before the first step
 };
+
+// Settings that are legal but do nothing, or that measurably hurt, for this policy and dataset.
+// Training goes on; each message names the key and what to change.
+std::vector<std::string> config_warnings(const policy::PolicyConfig& policy, const TrainConfig& train);
 
 TrainSummary run_training(const TrainOptions& options);
 
