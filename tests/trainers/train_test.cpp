@@ -143,7 +143,7 @@ TEST(Train, ConfigWarningsNameTheSettingThatDoesNothingOrHurts) {
   auto policy = [](const std::string& name, bool wrist = false) {
     policy::PolicyConfig c;
     c.policy = name;
-    c.obs = (name == "hist-rise" || name == "rise") ? "cloud" : "image";
+    c.obs = c.uses_cloud() ? "cloud" : "image";
     c.wrist_camera = wrist;
     return c;
   };
