@@ -1,8 +1,6 @@
 // HistDP / DP / HistRISE / RISE: tokens -> transformer -> readout -> diffusion head.
 #include "libcore/policy/diffusion_policy.hpp"
 
-#include <cstring>
-
 #include "libcore/base/error.hpp"
 #include "libcore/nn/init.hpp"
 
@@ -19,14 +17,9 @@ DiffusionPolicy::DiffusionPolicy(const PolicyConfig& c)
 
 Var DiffusionPolicy::condition(const Batch& b) const {
   const Tokens t = obs.forward(b);
-  const int64_t B = b.size, L = t.tokens.size(1), d = config_.d_model;
+  const int64_t B = b.size, d = config_.d_model;
   const Var x = ag::concat({ag::expand(readout, {B, 1, d}), t.tokens}, 1);
-  ag::Tensor padding;
-  if (t.padding.defined()) {  // the readout token is never padding
-    padding = ag::Tensor::zeros({B, L + 1}, ag::DType::kU8);
-    for (int64_t i = 0; i < B; ++i)
-      std::memcpy(padding.data<uint8_t>() + i * (L + 1) + 1, t.padding.data<uint8_t>() + i * L, static_cast<size_t>(L));
-  }
+  const ag::Tensor padding = widen_padding(t.padding, 1, 0);  // the readout token never pads
   return ag::reshape(ag::slice(encoder.forward(x, padding), 1, 0, 1), {B, d});
 }
 

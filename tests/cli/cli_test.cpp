@@ -1,9 +1,11 @@
 // The executable's contract: --version, help, usage errors exit 2 with usage on stderr,
-// runtime failures exit 1 with one clear message, and the ingest -> validate -> inspect chain.
+// runtime failures exit 1 with one clear message, the ingest -> validate -> inspect chain, and
+// what train --json reports.
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "libcore/base/atomic_file.hpp"
 #include "tests/support/run_command.hpp"
@@ -100,4 +102,30 @@ TEST(Cli, DatasetWristCameraOfAStoreWithoutOneIsOneClearError) {
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   EXPECT_FALSE(fs::exists(dir / "ds" / "dataset.json"));
   EXPECT_NE(run("help dataset").out.find("--wrist-camera"), std::string::npos);
+}
+
+TEST(Cli, TrainJsonListsTheConfigWarningsItAlsoPrintsOnStderr) {
+  const fs::path dir = scratch("train_warnings");
+  const std::string d = dir.string();
+  ASSERT_EQ(run("sim record --task add_salt --episodes 2 --width 256 --height 192 --out " + d + "/rec --quiet").code, 0);
+  ASSERT_EQ(run("ingest " + d + "/rec --out " + d + "/store --quiet").code, 0);
+  ASSERT_EQ(run("track " + d + "/store --points-per-object 16 --quiet").code, 0);
+  ASSERT_EQ(run("dataset " + d + "/store --out " + d + "/ds --val-frac 0.5 --image-width 64 --image-height 48 --quiet").code, 0);
+  {
+    // se3_augment moves a Markovian image policy's actions but not its image: one warning.
+    std::ofstream(dir / "cfg.json") << R"({"train": {"se3_augment": true}})";
+    const Result r = run("train " + d + "/ds --policy act --config " + d + "/cfg.json --steps 2 --out " + d + "/run --quiet --json");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const nlohmann::json summary = nlohmann::json::parse(r.out);
+    EXPECT_EQ(summary.at("steps"), 2);
+    ASSERT_EQ(summary.at("warnings").size(), 1u) << r.out;
+    const std::string warning = summary.at("warnings")[0];
+    EXPECT_NE(warning.find("train.se3_warp_image"), std::string::npos) << warning;
+    EXPECT_NE(r.err.find("warning: " + warning), std::string::npos) << r.err;
+  }
+  // The history-aware policy learns the shift from its tracks: no warning, an empty list.
+  const Result r = run("train " + d + "/ds --policy hist-act --config " + d + "/cfg.json --steps 2 --out " + d + "/run_hist --quiet --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(nlohmann::json::parse(r.out).at("warnings").empty()) << r.out;
+  EXPECT_EQ(r.err.find("warning:"), std::string::npos) << r.err;
 }
