@@ -26,6 +26,7 @@ struct DeployArgs {
   std::string act_latent;  // empty: the bundle's
   int inference_every = 0;  // 0: 4, or 1 for --scripted expert
   int width = 640, height = 480;  // --scripted: the rendered camera (bundles carry theirs)
+  double grasp_assist_mm = 0;
   std::vector<std::string> compare;
   std::filesystem::path report;
   bool quiet = false, json = false;
@@ -68,6 +69,10 @@ int run_deploy(DeployArgs& a) {
   o.runtime.inference_every = a.inference_every > 0 ? a.inference_every : (a.scripted.empty() ? 4 : 1);
   o.bundle = a.bundle.empty() ? "scripted:" + a.scripted : a.bundle;
   o.progress = progress_enabled(a.quiet);
+  o.grasp_assist_m = a.grasp_assist_mm / 1000.0;
+  if (o.grasp_assist_m > 0 && !o.record.empty())
+    return usage(a, "--record with --grasp-assist-mm would store rollouts of the assisted grasp, which no real gripper has; "
+                    "record without the assist");
   std::unique_ptr<runtime::ChunkPolicy> policy = make_policy(a);
   const runtime::DeployReport r = runtime::run_deploy(o, *policy);
   if (!a.report.empty()) runtime::write_report(a.report, r);
@@ -120,6 +125,10 @@ void register_deploy(CLI::App& root, CommandList& commands) {
                   "A trial's robot phase ends after this long (0: twice the longest demonstration, at least 10 s)")
       ->capture_default_str();
   app->add_option("--idle-stop-s", o.idle_stop_s, "... or after this long at rest (within 2 cm, 3 deg, 2 mm of width of where the rest began)")->capture_default_str();
+  app->add_option("--grasp-assist-mm", a->grasp_assist_mm,
+                  "Diagnostic, not the benchmark: a closing also takes an object up to this far outside the grasp box, "
+                  "centred, so later decisions are scored apart from grasp precision (table rows say so)")
+      ->check(CLI::Range(0.0, 100.0))->capture_default_str();
   app->add_option("--compare", a->compare, "Print these reports side by side (Table I layout) and exit")->expected(1, -1);
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the report as JSON");

@@ -135,6 +135,8 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   eo.sim.max_episode_s = trial_time_limit_s(o.max_episode_s, spec);
   if (o.max_episode_s < 0) throw Error("--max-episode-s must be >= 0", ErrorContext{"", {}, "max_episode_s", "0 derives it from the demonstrations"});
   eo.sim.idle_stop_s = o.idle_stop_s;
+  if (o.grasp_assist_m < 0) throw Error("--grasp-assist-mm must be >= 0", ErrorContext{"", {}, "grasp_assist_m", "0 is the real grasp"});
+  eo.sim.grasp_assist_m = o.grasp_assist_m;
 
   DeployRuntime runtime(policy, o.runtime);
   std::unique_ptr<RecordingPolicy> recorder;
@@ -156,6 +158,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   r.preload = o.runtime.preload;
   r.seed = o.seed;
   r.max_episode_s = eo.sim.max_episode_s;
+  r.grasp_assist_m = o.grasp_assist_m;
   ProgressBar bar("deploy " + o.task, o.trials, "trials", o.progress);
   std::vector<sim::TrialResult> results;
   RuntimeStats total;

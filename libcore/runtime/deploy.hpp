@@ -23,6 +23,9 @@ struct DeployOptions {
   // sim::SimOptions. A trial's robot phase ends (as a stop) after max_episode_s; 0 derives it
   // from the demonstrations (trial_time_limit_s), so a stalled policy does not run for minutes.
   double max_episode_s = 0, idle_stop_s = 5.0;
+  // sim::SimOptions::grasp_assist_m: a diagnostic that scores decisions apart from the grasp's
+  // precision (docs/metrics.md, "The grasp assist"). 0: the real grasp, as in every benchmark.
+  double grasp_assist_m = 0;
   std::filesystem::path record;        // empty: no recording; else a store (created if missing)
   std::string label;                   // table row name (default: the policy name)
   std::string bundle;                  // provenance only

@@ -15,7 +15,12 @@ namespace histpol::runtime {
 namespace {
 
 // A report's row in the tables: its label, or the policy name when it has none.
-std::string row_name(const DeployReport& r) { return r.label.empty() ? r.policy : r.label; }
+// A row scored with the grasp assist says so wherever it is printed: it is a diagnostic, not the benchmark.
+std::string row_name(const DeployReport& r) {
+  const std::string name = r.label.empty() ? r.policy : r.label;
+  if (r.grasp_assist_m <= 0) return name;
+  return name + " [grasp assist " + std::to_string(static_cast<int>(std::lround(1000.0 * r.grasp_assist_m))) + " mm]";
+}
 
 // Successful trials: counted from the per-trial records, or from SR x trials without them.
 int successes(const DeployReport& r) {
@@ -54,7 +59,7 @@ nlohmann::json trial_json(const TrialReport& t) {
     const sim::Vec3 mm = 1000.0 * a.offset_tcp_m, base_mm = 1000.0 * a.offset_base_m;
     g.push_back({{"frame", a.frame}, {"object", a.object}, {"object_name", a.object_name},
                  {"offset_tcp_mm", {mm.x(), mm.y(), mm.z()}}, {"offset_base_mm", {base_mm.x(), base_mm.y(), base_mm.z()}},
-                 {"yaw_error_deg", a.yaw_error_deg}, {"grasped", a.grasped}});
+                 {"yaw_error_deg", a.yaw_error_deg}, {"grasped", a.grasped}, {"assisted", a.assisted}});
   }
   nlohmann::json layout = nlohmann::json::array();
   for (const auto& o : t.objects_at_start)
@@ -93,6 +98,7 @@ TrialReport trial_from(const nlohmann::json& j) {
       }
       a.yaw_error_deg = g.at("yaw_error_deg");
       a.grasped = g.at("grasped");
+      a.assisted = g.value("assisted", false);  // absent in reports written before the grasp assist existed
       t.grasp_attempts.push_back(a);
     }
   if (j.contains("pours"))  // likewise
@@ -127,6 +133,7 @@ nlohmann::json grasps_json(const sim::GraspSummary& g) {
   auto xyz = [](const sim::Vec3& v) { return nlohmann::json{v.x(), v.y(), v.z()}; };
   return {{"attempts", g.attempts}, {"grasped", g.grasped}, {"trials_without_attempt", g.trials_without_attempt},
           {"first_attempts", g.first_attempts}, {"first_grasped", g.first_grasped},
+          {"assisted", g.assisted}, {"first_assisted", g.first_assisted},
           {"first_mean_offset_tcp_mm", xyz(g.first_mean_offset_mm)}, {"first_sd_offset_tcp_mm", xyz(g.first_sd_offset_mm)},
           {"first_missed_outside", {{"x", g.first_out_x}, {"y", g.first_out_y}, {"z", g.first_out_z}, {"yaw", g.first_out_yaw}}}};
 }
@@ -178,7 +185,7 @@ nlohmann::json DeployReport::to_json() const {
           {"task", task}, {"tracking", tracking}, {"track_step", track_step}, {"latency_frames", latency_frames},
           {"lag_fill", lag_fill}, {"act_latent", act_latent},
           {"inference_every", inference_every}, {"ensemble", ensemble}, {"preload", preload}, {"seed", seed},
-          {"max_episode_s", max_episode_s}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
+          {"max_episode_s", max_episode_s}, {"grasp_assist_m", grasp_assist_m}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
           {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"grasps", grasps_json(grasps())},
@@ -207,6 +214,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.preload = j.at("preload");
     r.seed = j.at("seed");
     r.max_episode_s = j.value("max_episode_s", 0.0);  // absent in reports written before it existed
+    r.grasp_assist_m = j.value("grasp_assist_m", 0.0);  // likewise
     r.metrics = metrics_from(j.at("metrics"));
     r.policy_hz = j.at("policy_hz");
     r.tracker_hz = j.at("tracker_hz");
@@ -324,11 +332,14 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
     const sim::GraspSummary g = r.grasps();
     if (!r.grasps_recorded) continue;
     const sim::Vec3 &m = g.first_mean_offset_mm, &sd = g.first_sd_offset_mm;
+    const std::string assisted = r.grasp_assist_m > 0 ? " (" + std::to_string(g.assisted) + " only by the assist)" : "",
+                      first_assisted = r.grasp_assist_m > 0 ? " (" + std::to_string(g.first_assisted) + " only by the assist)" : "";
     std::snprintf(buf, sizeof buf,
-                  "  grasps: %d of %d attempts took an object, %d trials never closed; first attempts: %d of %d grasped, "
+                  "  grasps: %d of %d attempts took an object%s, %d trials never closed; first attempts: %d of %d grasped%s, "
                   "offset in the TCP frame (%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses outside x/y/z/yaw %d/%d/%d/%d\n",
-                  g.grasped, g.attempts, g.trials_without_attempt, g.first_grasped, g.first_attempts, m.x(), m.y(), m.z(),
-                  sd.x(), sd.y(), sd.z(), g.first_out_x, g.first_out_y, g.first_out_z, g.first_out_yaw);
+                  g.grasped, g.attempts, assisted.c_str(), g.trials_without_attempt, g.first_grasped, g.first_attempts,
+                  first_assisted.c_str(), m.x(), m.y(), m.z(), sd.x(), sd.y(), sd.z(), g.first_out_x, g.first_out_y,
+                  g.first_out_z, g.first_out_yaw);
     out += buf;
     const sim::PourSummary p = r.pour_summary();
     if (!r.pours_recorded || p.pours == 0) continue;  // tasks that never pour say nothing

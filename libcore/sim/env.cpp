@@ -40,6 +40,7 @@ SimEnv::SimEnv(SimOptions options) : opts_(std::move(options)) {
 void SimEnv::reset(uint64_t seed) {
   seed_ = seed;
   world_ = World();
+  world_.grasp_assist_m = opts_.grasp_assist_m;
   task_ = make_task(opts_.task);
   Rng rng(seed);
   task_->setup(world_, rng);
@@ -139,6 +140,11 @@ void SimEnv::observe_closing(double width_before, int held_before, int frame) {
   if (grasped >= 0) {
     measure(grasped);
     closing_->grasped = true;
+    if (world_.assisted_grasp_offset_tcp_m) {  // where the fingers met it, not where the assist centred it
+      closing_->assisted = true;
+      closing_->offset_tcp_m = *world_.assisted_grasp_offset_tcp_m;
+      closing_->offset_base_m = world_.robot.tcp.linear() * closing_->offset_tcp_m;
+    }
     end_closing();
     return;
   }

@@ -58,6 +58,7 @@ GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& atte
     for (const GraspAttempt& a : trial) {
       ++g.attempts;
       if (a.grasped) ++g.grasped;
+      if (a.assisted) ++g.assisted;
     }
     const GraspAttempt& first = trial.front();
     ++g.first_attempts;
@@ -65,6 +66,7 @@ GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& atte
     first_mm.push_back(1000.0 * first.offset_tcp_m);
     if (first.grasped) {
       ++g.first_grasped;
+      if (first.assisted) ++g.first_assisted;
       continue;
     }
     const Vec3& p = first.offset_tcp_m;

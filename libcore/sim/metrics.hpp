@@ -24,6 +24,7 @@ struct GraspAttempt {
   Vec3 offset_base_m = Vec3::Zero(); // the same vector (TCP to grasp point) in base axes: table directions
   double yaw_error_deg = 0;          // fingers against its axis (0 for round grasps)
   bool grasped = false;
+  bool assisted = false;             // grasped only because of the grasp assist (SimOptions::grasp_assist_m)
 };
 
 // One emptying of a held tool: the salt bottle's pour, the shovel's dump. Where the contents left
@@ -73,6 +74,7 @@ struct GraspSummary {
   int attempts = 0, grasped = 0;
   int trials_without_attempt = 0;
   int first_attempts = 0, first_grasped = 0;   // one per trial that made an attempt
+  int assisted = 0, first_assisted = 0;        // grasps, and first grasps, only the grasp assist took
   Vec3 first_mean_offset_mm = Vec3::Zero();    // TCP frame, over first attempts with an object
   Vec3 first_sd_offset_mm = Vec3::Zero();      // population standard deviation per axis
   // First attempts that missed, by the bound they missed (one may miss several).

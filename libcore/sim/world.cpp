@@ -230,6 +230,7 @@ std::vector<Event> World::step(const Action& action, const HandCommand* hand_cmd
 }
 
 void World::step_robot(const Action& action, double dt, int frame, std::vector<Event>& events) {
+  assisted_grasp_offset_tcp_m.reset();
   // Velocity-limited motion towards the commanded pose, clipped into the workspace.
   Vec3 target = action.tcp.translation().cwiseMax(limits.workspace_min).cwiseMin(limits.workspace_max);
   Vec3 delta = target - robot.tcp.translation();
@@ -259,7 +260,8 @@ void World::step_robot(const Action& action, double dt, int frame, std::vector<E
     for (int i = 0; i < num_objects(); ++i) {
       const ObjectState& o = objects_[i];
       if (!o.shape.graspable || !o.visible || held_by_gripper(i)) continue;
-      if (!GraspBox::contains(grasp_point_in_tcp(i))) continue;
+      const Vec3 grasp_point = grasp_point_in_tcp(i);
+      if (!GraspBox::contains(grasp_point, grasp_assist_m)) continue;
       if (!o.shape.grasp_any_yaw && finger_alignment(robot.tcp, pose(i)) < std::cos(kGraspMaxYawErrorDeg * M_PI / 180.0))
         continue;
       if (w > o.shape.grasp_width || robot.width_m < o.shape.grasp_width - kGraspWidthToleranceM) continue;
@@ -267,6 +269,10 @@ void World::step_robot(const Action& action, double dt, int frame, std::vector<E
       w = o.shape.grasp_width;
       objects_[i].falling = false;
       set_parent(i, kParentGripper);
+      if (!GraspBox::contains(grasp_point)) {  // only the assist takes it: centre it on the TCP
+        objects_[i].T_parent_obj.translation() -= grasp_point;
+        assisted_grasp_offset_tcp_m = grasp_point;
+      }
       robot.held = i;
       events.push_back({EventType::Grasp, i, former, frame, false});
       break;

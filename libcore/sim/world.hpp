@@ -100,8 +100,10 @@ void append_gripper_items(std::vector<RenderItem>& items, const Pose& tcp, doubl
 // (x across the palm, y along the finger axis, z out of the tool).
 struct GraspBox {
   static constexpr double kHalfX = 0.02, kHalfY = 0.015, kZMin = -0.04, kZMax = 0.02;
-  static bool contains(const Vec3& p) {
-    return std::abs(p.x()) <= kHalfX && std::abs(p.y()) <= kHalfY && p.z() >= kZMin && p.z() <= kZMax;
+  // `margin` widens the box on every side (World::grasp_assist_m).
+  static bool contains(const Vec3& p, double margin = 0.0) {
+    return std::abs(p.x()) <= kHalfX + margin && std::abs(p.y()) <= kHalfY + margin && p.z() >= kZMin - margin &&
+           p.z() <= kZMax + margin;
   }
 };
 // Fingers must close across a non-round object's local y axis within this angle.
@@ -147,6 +149,14 @@ class World {
   RobotState robot;
   HandState hand;
   Limits limits;
+  // A diagnostic, never the benchmark (histpol deploy --grasp-assist-mm): a closing also takes an
+  // object whose grasp point is up to this far outside GraspBox, and centres it between the
+  // fingers, so that a task's later decisions can be scored apart from the grasp's precision.
+  // 0 (the default): the real grasp.
+  double grasp_assist_m = 0;
+  // Where the grasp point was in the TCP frame when the last step's grasp needed the assist
+  // (before it was centred); empty when that step's grasp, if any, did not.
+  std::optional<Vec3> assisted_grasp_offset_tcp_m;
 
   // Advances one control period: robot towards `action`, hand by `hand_cmd`, then falls and
   // pour / scoop detection. Returns what happened.

@@ -91,6 +91,16 @@ TEST(Cli, TrainExportDeployRefuseBadInputsWithOneMessage) {
   EXPECT_EQ(std::count(dep.err.begin(), dep.err.end(), '\n'), 1) << dep.err;
 }
 
+TEST(Cli, DeployRefusesToRecordRolloutsOfTheAssistedGrasp) {
+  const fs::path dir = scratch("assist_record");
+  const Result r = run("deploy --scripted expert --robot sim:add_salt --trials 1 --grasp-assist-mm 30 --record " +
+                       (dir / "store").string() + " --quiet");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--record with --grasp-assist-mm"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "store"));
+  EXPECT_EQ(run("deploy --scripted expert --robot sim:add_salt --grasp-assist-mm 101").code, 2) << "at most 100 mm";
+}
+
 TEST(Cli, DatasetWristCameraOfAStoreWithoutOneIsOneClearError) {
   const fs::path dir = scratch("wrist");
   const std::string src = std::string(HISTPOL_SOURCE_DIR) + "/sample_data/rise";

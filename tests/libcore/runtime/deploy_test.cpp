@@ -264,6 +264,18 @@ TEST(Deploy, TrialTimeLimitComesFromTheDemonstrations) {
   EXPECT_THROW(run_deploy(o, probe), Error);
 }
 
+TEST(Deploy, TheGraspAssistIsReportedAndANegativeOneRefused) {
+  ProbePolicy probe(probe_spec("add_salt"));
+  DeployOptions o = quick("add_salt", 1);
+  o.max_episode_s = 1.0;
+  o.grasp_assist_m = 0.02;
+  const DeployReport r = run_deploy(o, probe);
+  EXPECT_DOUBLE_EQ(r.grasp_assist_m, 0.02);
+  EXPECT_NE(format_table({r}).find("[grasp assist 20 mm]"), std::string::npos);
+  o.grasp_assist_m = -0.01;
+  EXPECT_THROW(run_deploy(o, probe), Error);
+}
+
 TEST(Deploy, RecordWritesEveryRolloutAsAValidStoreEpisode) {
   const fs::path store_dir = temp_dir("record");
   ProbePolicy probe(probe_spec("add_salt"));

@@ -145,6 +145,31 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   EXPECT_THROW(DeployReport::from_json(broken), Error);
 }
 
+TEST(Report, AGraspAssistedReportSaysSoInEveryRowAndRoundTrips) {
+  DeployReport r = make("HistACT", "add_salt", 0.5, 0.97, {0.95, 0.5});
+  r.trials[0].grasp_attempts[1].assisted = true;
+  r.grasp_assist_m = 0.03;
+  const nlohmann::json j = r.to_json();
+  EXPECT_NEAR(j.at("grasp_assist_m").get<double>(), 0.03, 1e-12);
+  EXPECT_EQ(j.at("grasps").at("assisted"), 1);
+  const DeployReport back = DeployReport::from_json(j);
+  EXPECT_EQ(back.to_json(), j);
+  EXPECT_TRUE(back.trials[0].grasp_attempts[1].assisted);
+  EXPECT_FALSE(back.trials[0].grasp_attempts[0].assisted);
+  EXPECT_NE(format_table({back}).find("HistACT [grasp assist 30 mm] |"), std::string::npos) << format_table({back});
+  const std::string lines = format_runtime_lines({back});
+  EXPECT_EQ(lines.rfind("HistACT [grasp assist 30 mm] on add_salt", 0), 0u) << lines;
+  EXPECT_NE(lines.find("1 of 2 attempts took an object (1 only by the assist)"), std::string::npos) << lines;
+  nlohmann::json old = j;  // written before the assist existed: the real grasp
+  old.erase("grasp_assist_m");
+  for (auto& g : old.at("trials").at(0).at("grasp_attempts")) g.erase("assisted");
+  const DeployReport old_back = DeployReport::from_json(old);
+  EXPECT_EQ(old_back.grasp_assist_m, 0.0);
+  EXPECT_FALSE(old_back.trials[0].grasp_attempts[1].assisted);
+  EXPECT_EQ(format_table({old_back}).find("assist"), std::string::npos);
+  EXPECT_EQ(format_runtime_lines({old_back}).find("assist"), std::string::npos);
+}
+
 TEST(Report, TablePutsPoliciesInRowsAndTasksInColumns) {
   const std::string table = format_table({make("ACT", "add_salt", 0.2, 0.36, {0.4, 0.2}),
                                           make("HistACT", "add_salt", 0.5, 0.97, {0.95, 0.5}),

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "tests/libcore/sim/sim_steps.hpp"
 
@@ -16,7 +17,7 @@ struct SaltScene {
   SimEnv env;
   int bottle = -1;
   Vec3 grasp_point = Vec3::Zero();
-  explicit SaltScene(uint64_t seed) : env(testing::without_idle_stop("add_salt")) {
+  explicit SaltScene(uint64_t seed, SimOptions options = testing::without_idle_stop("add_salt")) : env(std::move(options)) {
     env.reset(seed);
     bottle = env.world().find("salt_bottle");
     grasp_point = env.world().pose(bottle) * env.world().object(bottle).shape.grasp_local;
@@ -66,6 +67,52 @@ TEST(GraspAttempts, AClosingBesideTheBottleIsAMissWithItsOffsetInTheTcpFrame) {
   EXPECT_LT((miss.offset_base_m - (-0.03) * above.linear().col(0)).norm(), 1e-3);
   EXPECT_TRUE(r.grasp_attempts[1].grasped);
   EXPECT_LT(r.grasp_attempts[1].offset_tcp_m.norm(), 1e-3);
+}
+
+TEST(GraspAttempts, TheGraspAssistTakesAClosingBesideTheBottleCentresItAndKeepsTheRealOffset) {
+  // The closing of the test above, 3 cm beside the bottle along TCP x: 1 cm outside GraspBox.
+  auto close_beside = [](SaltScene& s, double beside_m) {
+    const Pose above = make_pose(s.grasp_point + Vec3(0, 0, 0.1), top_down(0));
+    const Pose beside = make_pose(s.grasp_point + above.linear().col(0) * beside_m, top_down(0));
+    drive(s.env, above, 0.08, 40);
+    drive(s.env, beside, 0.08, 40);
+    drive(s.env, beside, 0.0, 15);
+    return beside;
+  };
+  for (const double assist_m : {0.005, 0.015}) {
+    SimOptions o = testing::without_idle_stop("add_salt");
+    o.grasp_assist_m = assist_m;
+    SaltScene s(0, o);
+    const Pose beside = close_beside(s, 0.03);
+    const TrialResult r = s.env.result();
+    ASSERT_EQ(r.grasp_attempts.size(), 1u);
+    const GraspAttempt& a = r.grasp_attempts[0];
+    EXPECT_NEAR(a.offset_tcp_m.x(), -0.03, 1e-3) << "the offset is where the fingers met it, not where it was centred";
+    if (assist_m < 0.01) {  // 5 mm of assist does not reach 1 cm outside the box
+      EXPECT_FALSE(a.grasped);
+      EXPECT_FALSE(a.assisted);
+      continue;
+    }
+    EXPECT_TRUE(a.grasped);
+    EXPECT_TRUE(a.assisted);
+    ASSERT_EQ(s.env.world().robot.held, s.bottle);
+    // Held centred between the fingers: its grasp point is at the TCP.
+    EXPECT_LT(s.env.world().grasp_point_in_tcp(s.bottle).norm(), 1e-9);
+    EXPECT_LT((s.env.world().pose(s.bottle) * s.env.world().object(s.bottle).shape.grasp_local - beside.translation()).norm(), 1e-9);
+    const GraspSummary g = summarize_grasps({r.grasp_attempts});
+    EXPECT_EQ(g.first_grasped, 1);
+    EXPECT_EQ(g.first_assisted, 1);
+    EXPECT_EQ(g.assisted, 1);
+  }
+  // A grasp inside the box needs no assist, with or without one.
+  SimOptions o = testing::without_idle_stop("add_salt");
+  o.grasp_assist_m = 0.05;
+  SaltScene s(0, o);
+  close_beside(s, 0.0);
+  const TrialResult r = s.env.result();
+  ASSERT_EQ(r.grasp_attempts.size(), 1u);
+  EXPECT_TRUE(r.grasp_attempts[0].grasped);
+  EXPECT_FALSE(r.grasp_attempts[0].assisted);
 }
 
 TEST(GraspAttempts, TheTrialKeepsTheLayoutTheRobotStartedOn) {
