@@ -43,6 +43,7 @@ struct EpisodePlan {
   std::vector<int64_t> timestamp_ms;                // the episode clock (reference camera)
   std::vector<Pose7> tcp_pose;
   std::vector<double> gripper_width_m;
+  std::vector<double> gripper_command_m;            // empty: the source recorded one width
   std::vector<std::vector<double>> joints;
   std::map<std::string, int64_t> dropped;
   std::vector<std::string> notes;

@@ -151,7 +151,7 @@ int64_t write_plan(const EpisodePlan& plan, const IngestOptions& options, Progre
   for (const auto& c : plan.cameras) camera_ts[c.info.serial] = c.timestamp_ms;
   store::EpisodeMeta meta = plan.meta;
   meta.dropped_frames = plan.dropped;
-  writer.commit(meta, plan.timestamp_ms, plan.tcp_pose, plan.gripper_width_m, plan.joints, camera_ts);
+  writer.commit(meta, plan.timestamp_ms, plan.tcp_pose, plan.gripper_width_m, plan.joints, camera_ts, plan.gripper_command_m);
   return static_cast<int64_t>(plan.timestamp_ms.size());
 }
 

@@ -236,6 +236,14 @@ EpisodePlan plan_rh20t(const SourceEpisode& source, const IngestOptions& options
     const double width_mm = width->as_doubles((tf / "gripper.npy").string()).at(0);
     if (!std::isfinite(width_mm)) throw Error("gripper width is NaN", ErrorContext{(tf / "gripper.npy").string(), reference[r], "gripper", {}});
     plan.gripper_width_m.push_back(std::max(0.0, width_mm / 1000.0));
+    // With both recorded, the command is kept beside the measured width (a closing gripper stops
+    // on the object, short of its command), as the store's gripper_command_m.
+    if (const Value* command = g.find("gripper_command"); command && g.find("gripper_info")) {
+      const double command_mm = command->as_doubles((tf / "gripper.npy").string()).at(0);
+      if (!std::isfinite(command_mm))
+        throw Error("gripper command is NaN", ErrorContext{(tf / "gripper.npy").string(), reference[r], "gripper_command", {}});
+      plan.gripper_command_m.push_back(std::max(0.0, command_mm / 1000.0));
+    }
     if (has_joints) plan.joints.push_back(joints[sync.matched[tcp_stream + 2][k]].second->as_doubles((tf / "joint.npy").string()));
   }
   // Each video is streamed once in order, so duplicate picks must stay non-decreasing.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "formats/image/png_check.hpp"
@@ -69,6 +70,13 @@ LowdimSamples read_lowdim(const fs::path& dir, size_t min_values, const std::str
   s.timestamps = files.timestamps;
   s.files = files.files;
   return s;
+}
+
+bool has_lowdim_dir(const fs::path& episode, const std::vector<std::string>& serials, const std::string& name) {
+  if (fs::is_directory(episode / name)) return true;
+  for (const auto& s : serials)
+    if (fs::is_directory(episode / ("cam_" + s) / name)) return true;
+  return false;
 }
 
 fs::path find_lowdim_dir(const fs::path& episode, const std::vector<std::string>& serials, const std::string& name) {
@@ -216,6 +224,11 @@ EpisodePlan plan_rise(const SourceEpisode& source, const IngestOptions& options)
 
   const LowdimSamples tcp = read_lowdim(find_lowdim_dir(dir, serials, "tcp"), 7, "tcp");
   const LowdimSamples gripper = read_lowdim(find_lowdim_dir(dir, serials, "gripper_command"), 1, "gripper_command");
+  // The measured width, when the recorder kept it apart from the command (histpol sim record
+  // does; RISE's own recordings keep only the command, which then stands for both).
+  std::optional<LowdimSamples> gripper_info;
+  if (has_lowdim_dir(dir, serials, "gripper_info"))
+    gripper_info = read_lowdim(find_lowdim_dir(dir, serials, "gripper_info"), 1, "gripper_info");
 
   // Episode clock: the reference camera's frames up to finish_time.
   std::vector<int64_t> reference;
@@ -227,6 +240,7 @@ EpisodePlan plan_rise(const SourceEpisode& source, const IngestOptions& options)
   for (size_t c = 1; c < serials.size(); ++c) streams.push_back({"camera " + serials[c], colors[c].timestamps});
   streams.push_back({"tcp", tcp.timestamps});
   streams.push_back({"gripper", gripper.timestamps});
+  if (gripper_info) streams.push_back({"gripper_info", gripper_info->timestamps});
   const SyncResult sync = synchronize(reference, streams, options.sync_tolerance_ms);
   for (const auto& [k, v] : sync.dropped) plan.dropped[k] += v;
   if (sync.reference_index.empty())
@@ -281,11 +295,20 @@ EpisodePlan plan_rise(const SourceEpisode& source, const IngestOptions& options)
       throw Error("TCP quaternion is not unit (norm " + std::to_string(quaternion_norm(pose)) + ")",
                   ErrorContext{tcp.files[ti].string(), tcp.timestamps[ti], "tcp", "quaternions are stored w, x, y, z"});
     plan.tcp_pose.push_back(pose);
-    const double permillage = gripper.values[gi][0];
-    if (!std::isfinite(permillage) || permillage < -1 || permillage > 1100)
-      throw Error("gripper command " + std::to_string(permillage) + " is not a Dahuan permillage (0-1000)",
-                  ErrorContext{gripper.files[gi].string(), gripper.timestamps[gi], "gripper_command", {}});
-    plan.gripper_width_m.push_back(std::max(0.0, rise::dahuan_permillage_to_m(permillage)));
+    auto width_m = [](const LowdimSamples& s, size_t i, const std::string& field) {
+      const double permillage = s.values[i][0];
+      if (!std::isfinite(permillage) || permillage < -1 || permillage > 1100)
+        throw Error(field + " " + std::to_string(permillage) + " is not a Dahuan permillage (0-1000)",
+                    ErrorContext{s.files[i].string(), s.timestamps[i], field, {}});
+      return std::max(0.0, rise::dahuan_permillage_to_m(permillage));
+    };
+    const double command = width_m(gripper, gi, "gripper_command");
+    if (gripper_info) {
+      plan.gripper_width_m.push_back(width_m(*gripper_info, sync.matched[serials.size() + 1][k], "gripper_info"));
+      plan.gripper_command_m.push_back(command);
+    } else {
+      plan.gripper_width_m.push_back(command);
+    }
   }
 
   store::EpisodeMeta& m = plan.meta;

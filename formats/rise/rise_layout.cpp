@@ -159,6 +159,7 @@ void EpisodeWriter::write_camera_frame(const std::string& serial, int64_t timest
     fs::create_directories(cam / "depth");
     fs::create_directories(cam / "tcp");
     fs::create_directories(cam / "gripper_command");
+    fs::create_directories(cam / "gripper_info");
   }
   if (color_bgr.type() != CV_8UC3 || depth.type() != CV_16UC1)
     throw Error("RISE frames need CV_8UC3 colour and CV_16UC1 depth", ErrorContext{cam.string(), timestamp_ms, {}, {}});
@@ -170,17 +171,20 @@ void EpisodeWriter::write_camera_frame(const std::string& serial, int64_t timest
     throw Error("cannot write frame PNGs", ErrorContext{cam.string(), timestamp_ms, {}, "check free disk space"});
 }
 
-void EpisodeWriter::write_lowdim(int64_t timestamp_ms, const Eigen::Matrix<double, 7, 1>& tcp, double gripper_width_m) {
+void EpisodeWriter::write_lowdim(int64_t timestamp_ms, const Eigen::Matrix<double, 7, 1>& tcp, double gripper_width_m,
+                                 double gripper_command_m) {
   if (serials_.empty()) throw Error("write a camera frame before low-dimensional data", in_file(dir_.string()));
   const std::vector<double> pose(tcp.data(), tcp.data() + 7);
-  const std::vector<double> gripper = {m_to_dahuan_permillage(gripper_width_m), 0.0, 0.0};
+  const std::vector<double> command = {m_to_dahuan_permillage(gripper_command_m), 0.0, 0.0};
+  const std::vector<double> info = {m_to_dahuan_permillage(gripper_width_m), 0.0, 0.0};
   const std::string name = std::to_string(timestamp_ms) + ".npy";
   for (const std::string& serial : serials_) {
     const fs::path cam = dir_ / ("cam_" + serial);
     // A recording is not an atomic unit (real recorders write frames as they come), so per-frame
     // files skip the fsync: two fsyncs per frame cost more than rendering it.
     npy::write<double>(cam / "tcp" / name, {7}, pose, /*durable=*/false);
-    npy::write<double>(cam / "gripper_command" / name, {3}, gripper, /*durable=*/false);
+    npy::write<double>(cam / "gripper_command" / name, {3}, command, /*durable=*/false);
+    npy::write<double>(cam / "gripper_info" / name, {3}, info, /*durable=*/false);
   }
 }
 

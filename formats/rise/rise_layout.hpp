@@ -9,7 +9,9 @@
 //   ROOT/<episode>/cam_<serial>/color/<ms>.png          8-bit BGR
 //   ROOT/<episode>/cam_<serial>/depth/<ms>.png          16-bit, depth_m = value / depth_scale
 //   ROOT/<episode>/cam_<serial>/tcp/<ms>.npy            float64 [7] xyz + wxyz in the base frame
-//   ROOT/<episode>/cam_<serial>/gripper_command/<ms>.npy  float64 [3], [0] = Dahuan permillage
+//   ROOT/<episode>/cam_<serial>/gripper_command/<ms>.npy  float64 [3], [0] = Dahuan permillage commanded
+//   ROOT/<episode>/cam_<serial>/gripper_info/<ms>.npy     float64 [3], [0] = Dahuan permillage measured
+//                                                         (optional; RH20T's name for the gripper's state)
 //
 // Base-frame extrinsics follow RISE's projector (dataset/projector.py):
 //   T_cam_base = T_cam_marker[cam] * inv(T_cam_marker[inhand]) * T_icam_tcp * inv(T_base_tcp_calib)
@@ -77,8 +79,11 @@ class EpisodeWriter {
   // colour: CV_8UC3 BGR; depth: CV_16UC1 in the camera's depth units (mm for D400).
   void write_camera_frame(const std::string& serial, int64_t timestamp_ms, const cv::Mat& color_bgr,
                           const cv::Mat& depth);
-  // tcp: xyz + quat wxyz in the base frame; written under every camera folder, as RISE does.
-  void write_lowdim(int64_t timestamp_ms, const Eigen::Matrix<double, 7, 1>& tcp, double gripper_width_m);
+  // tcp: xyz + quat wxyz in the base frame; written under every camera folder, as RISE does. The
+  // gripper's command goes to gripper_command/ (what RISE records and trains on) and its
+  // measured width to gripper_info/: a closing gripper stops on the object, short of its command.
+  void write_lowdim(int64_t timestamp_ms, const Eigen::Matrix<double, 7, 1>& tcp, double gripper_width_m,
+                    double gripper_command_m);
   void finish(const EpisodeMetadata& metadata);
 
  private:

@@ -32,6 +32,9 @@ class Episode {
   int64_t timestamp_ms(int64_t i) const;
   Pose7 tcp_pose(int64_t i) const;
   double gripper_width_m(int64_t i) const;
+  bool has_gripper_command() const { return gripper_command_.has_value(); }
+  // The width commanded at frame i (meta().gripper_command); without one, the measured width.
+  double gripper_command_m(int64_t i) const;
   std::vector<double> joints(int64_t i) const;  // empty when the episode has none
 
   const CameraInfo& camera(const std::string& serial) const;
@@ -49,6 +52,7 @@ class Episode {
   npy::MappedArray tcp_;
   npy::MappedArray gripper_;
   std::optional<npy::MappedArray> joints_;
+  std::optional<npy::MappedArray> gripper_command_;
 };
 
 class Store {
@@ -83,10 +87,12 @@ class EpisodeWriter {
   void write_color(const std::string& serial, int64_t i, const cv::Mat& bgr);
   void write_depth(const std::string& serial, int64_t i, const cv::Mat& depth_u16);
 
-  // Per-frame arrays, written once at commit. joints may be empty (then no joints.npy).
+  // Per-frame arrays, written once at commit. joints may be empty (then no joints.npy), and so
+  // may gripper_command_m (then no gripper_command_m.npy).
   void commit(EpisodeMeta meta, const std::vector<int64_t>& timestamp_ms, const std::vector<Pose7>& tcp_pose,
               const std::vector<double>& gripper_width_m, const std::vector<std::vector<double>>& joints,
-              const std::map<std::string, std::vector<int64_t>>& camera_timestamp_ms);
+              const std::map<std::string, std::vector<int64_t>>& camera_timestamp_ms,
+              const std::vector<double>& gripper_command_m = {});
 
   const std::filesystem::path& staging_path() const { return staged_.path(); }
 

@@ -25,6 +25,7 @@ Episode::Episode(fs::path dir)
       tcp_(dir_ / kTcpPoseFile),
       gripper_(dir_ / kGripperFile) {
   if (meta_.joints_dim > 0) joints_.emplace(dir_ / kJointsFile);
+  if (meta_.gripper_command) gripper_command_.emplace(dir_ / kGripperCommandFile);
 }
 
 void Episode::check_index(int64_t i) const {
@@ -48,6 +49,11 @@ Pose7 Episode::tcp_pose(int64_t i) const {
 double Episode::gripper_width_m(int64_t i) const {
   check_index(i);
   return gripper_.at(i);
+}
+
+double Episode::gripper_command_m(int64_t i) const {
+  check_index(i);
+  return gripper_command_ ? gripper_command_->at(i) : gripper_.at(i);
 }
 
 std::vector<double> Episode::joints(int64_t i) const {

@@ -105,6 +105,7 @@ json to_json(const EpisodeMeta& e) {
   j["robot_start_index"] = e.robot_start_index;
   j["num_frames"] = e.num_frames;
   j["joints_dim"] = e.joints_dim;
+  j["gripper_command"] = e.gripper_command;
   j["source"] = e.source;
   j["calib_id"] = e.calib_id;
   j["cameras"] = json::array();
@@ -123,6 +124,7 @@ EpisodeMeta episode_from_json(const json& j, const std::string& where) {
   e.robot_start_index = field<int64_t>(j, "robot_start_index", where);
   e.num_frames = field<int64_t>(j, "num_frames", where);
   e.joints_dim = field<int>(j, "joints_dim", where);
+  e.gripper_command = j.value("gripper_command", false);  // absent in stores written before commands were kept
   e.source = field<std::string>(j, "source", where);
   e.calib_id = field<std::string>(j, "calib_id", where);
   for (const auto& c : field<json>(j, "cameras", where)) e.cameras.push_back(camera_from_json(c, where));

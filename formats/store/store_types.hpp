@@ -48,6 +48,10 @@ struct EpisodeMeta {
   int64_t robot_start_index = 0;   // frames [0, robot_start_index) are pre-loaded memory
   int64_t num_frames = 0;
   int joints_dim = 0;              // 0: no joints.npy
+  // gripper_command_m.npy holds the width the gripper was commanded to at each frame, beside the
+  // width it measured (a closing gripper stops on the object, short of its command). false:
+  // the source recorded one width.
+  bool gripper_command = false;
   std::string source;              // source directory, for provenance
   std::string calib_id;
   std::vector<CameraInfo> cameras; // this episode's calibration (copied from its calib folder)
@@ -66,6 +70,7 @@ constexpr const char* kTimestampFile = "timestamp_ms.npy";    // int64 [T]
 constexpr const char* kTcpPoseFile = "tcp_pose.npy";          // float64 [T, 7] xyz + wxyz, base frame
 constexpr const char* kGripperFile = "gripper_width_m.npy";   // float64 [T]
 constexpr const char* kJointsFile = "joints.npy";             // float64 [T, J], optional
+constexpr const char* kGripperCommandFile = "gripper_command_m.npy";  // float64 [T], optional: the command issued at frame t
 std::string camera_dir(const std::string& serial);            // "cam_<serial>"
 std::string frame_file(int64_t index);                        // "000123.png"
 

@@ -78,6 +78,7 @@ void check_arrays(const Episode& ep, const ValidateOptions& opt, Checker& check)
   check_shape(kTcpPoseFile, {n, 7});
   check_shape(kGripperFile, {n});
   if (meta.joints_dim > 0) check_shape(kJointsFile, {n, meta.joints_dim});
+  if (meta.gripper_command) check_shape(kGripperCommandFile, {n});
   if (meta.robot_start_index < 0 || meta.robot_start_index > n)
     check.add("robot_start_index outside [0, num_frames]", (dir / kEpisodeFile).string(), {}, "robot_start_index");
   int64_t previous = 0;
@@ -95,6 +96,11 @@ void check_arrays(const Episode& ep, const ValidateOptions& opt, Checker& check)
     const double g = ep.gripper_width_m(i);
     if (!std::isfinite(g) || g < 0 || g > opt.max_gripper_m)
       check.add("gripper width " + std::to_string(g) + " m out of range", (dir / kGripperFile).string(), i, "gripper_width_m");
+    if (!meta.gripper_command) continue;
+    const double c = ep.gripper_command_m(i);
+    if (!std::isfinite(c) || c < 0 || c > opt.max_gripper_m)
+      check.add("gripper command " + std::to_string(c) + " m out of range", (dir / kGripperCommandFile).string(), i,
+                "gripper_command_m");
   }
   for (const auto& c : meta.cameras) {
     const fs::path ts_file = dir / camera_dir(c.serial) / kTimestampFile;

@@ -85,10 +85,12 @@ void EpisodeWriter::write_depth(const std::string& serial, int64_t i, const cv::
 
 void EpisodeWriter::commit(EpisodeMeta meta, const std::vector<int64_t>& timestamp_ms, const std::vector<Pose7>& tcp_pose,
                            const std::vector<double>& gripper_width_m, const std::vector<std::vector<double>>& joints,
-                           const std::map<std::string, std::vector<int64_t>>& camera_timestamp_ms) {
+                           const std::map<std::string, std::vector<int64_t>>& camera_timestamp_ms,
+                           const std::vector<double>& gripper_command_m) {
   const auto n = static_cast<int64_t>(timestamp_ms.size());
   if (static_cast<int64_t>(tcp_pose.size()) != n || static_cast<int64_t>(gripper_width_m.size()) != n ||
-      (!joints.empty() && static_cast<int64_t>(joints.size()) != n))
+      (!joints.empty() && static_cast<int64_t>(joints.size()) != n) ||
+      (!gripper_command_m.empty() && static_cast<int64_t>(gripper_command_m.size()) != n))
     throw Error("per-frame arrays disagree in length", in_file(staged_.path().string()));
   const fs::path dir = staged_.path();
   npy::write<int64_t>(dir / kTimestampFile, {n}, timestamp_ms);
@@ -97,6 +99,8 @@ void EpisodeWriter::commit(EpisodeMeta meta, const std::vector<int64_t>& timesta
   for (const Pose7& p : tcp_pose) flat.insert(flat.end(), p.data(), p.data() + 7);
   npy::write<double>(dir / kTcpPoseFile, {n, 7}, flat);
   npy::write<double>(dir / kGripperFile, {n}, gripper_width_m);
+  meta.gripper_command = !gripper_command_m.empty();
+  if (meta.gripper_command) npy::write<double>(dir / kGripperCommandFile, {n}, gripper_command_m);
   meta.joints_dim = joints.empty() ? 0 : static_cast<int>(joints[0].size());
   if (!joints.empty()) {
     std::vector<double> jflat;

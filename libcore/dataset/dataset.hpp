@@ -2,6 +2,7 @@
 //
 // DS/dataset.json                        configuration, normalisation, episode list and split
 // DS/episodes/<episode>/actions.npy      F32 [T, 10] TCP xyz + rot6d + gripper at each frame (base)
+// DS/episodes/<episode>/gripper_command.npy F32 [T] the width commanded at frame t (stores that keep it)
 // DS/episodes/<episode>/tracks.npy       F32 [N, K, T, 3] absolute point tracks (base frame)
 // DS/episodes/<episode>/visible.npy      U8  [N, K, T]
 // DS/episodes/<episode>/obs_image.npy    U8  [T, H, W, 3] resized BGR frames     (--obs image)
@@ -12,8 +13,11 @@
 // A sample at frame t (a robot frame, t >= robot_start_index) holds the observation at t, the
 // full track history of frames [0, t) including the pre-loaded frames, minus the d most recent
 // frames (random drop, d ~ U{0..drop_max}, training only, paper Sec. III-D), the action chunk
-// a_t ... a_{t+H-1} with a_t the TCP pose and gripper width of frame t + 1 (the last frame is
-// repeated past the end), and proprioception (frame t's pose and width).
+// a_t ... a_{t+H-1} with a_t the TCP pose of frame t + 1 and the gripper width commanded at frame
+// t, or, for episodes whose store kept no command, the width of frame t + 1 (the last frame is
+// repeated past the end), and proprioception (frame t's pose and measured width). The command
+// is the label because the measured width stops on a held object: a policy trained on it learns
+// to command exactly the object's width, which does not close on it.
 #pragma once
 
 #include <filesystem>
@@ -33,6 +37,11 @@ class ProgressBar;
 }
 
 namespace histpol::dataset {
+
+// dataset.json's "action": what the cached arrays and the samples' chunks hold.
+inline constexpr const char* kActionDescription =
+    "xyz (base) + rotation-6D (first two rows of R) + gripper width; a_t = the pose of frame t+1 and the gripper "
+    "width commanded at frame t (episodes without gripper_command.npy: the width of frame t+1)";
 
 struct DatasetOptions {
   std::filesystem::path store;

@@ -65,7 +65,7 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
                            {"obs", o.obs}, {"image_size", {o.image_width, o.image_height}}, {"voxel_m", o.voxel_m},
                            {"horizon", o.horizon}, {"drop_max", o.drop_max}, {"val_frac", o.val_frac}, {"seed", o.seed},
                            {"tracks", o.tracks}, {"normalization", o.normalization.to_json()}, {"wrist_camera", o.wrist_camera},
-                           {"action", "xyz (base) + rotation-6D (first two rows of R) + gripper width; a_t = frame t+1"}};
+                           {"action", kActionDescription}};
   Eigen::Vector3d tcp_min = Eigen::Vector3d::Constant(1e9), tcp_max = Eigen::Vector3d::Constant(-1e9);
   DatasetSummary summary;
   for (const auto& name : names) {
@@ -88,6 +88,11 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
       tcp_max = tcp_max.cwiseMax(Eigen::Vector3d(a[0], a[1], a[2]));
     }
     npy::write<float>(staged.path() / "actions.npy", {T, kActionDim}, actions);
+    if (ep.has_gripper_command()) {
+      std::vector<float> command;
+      for (int64_t t = 0; t < T; ++t) command.push_back(static_cast<float>(ep.gripper_command_m(t)));
+      npy::write<float>(staged.path() / "gripper_command.npy", {T}, command);
+    }
     npy::write<float>(staged.path() / "tracks.npy", {tracks.num_objects(), tracks.points_per_object, T, 3}, tracks.points);
     npy::write<uint8_t>(staged.path() / "visible.npy", {tracks.num_objects(), tracks.points_per_object, T}, tracks.visible);
     std::vector<uint8_t> images, wrist_images;
@@ -125,6 +130,7 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
                             {"split", is_val ? "val" : "train"}, {"objects", tracks.objects},
                             {"points_per_object", tracks.points_per_object}, {"camera", serial}, {"task", ep.meta().task}};
     if (!wrist_serial.empty()) entry["wrist_camera"] = wrist_serial;
+    if (ep.has_gripper_command()) entry["gripper_command"] = true;
     // The SE(3) augmentation's image warp (train.se3_warp_image) needs the camera at the cached
     // size. A wrist camera moves with the TCP, so no plane homography describes its view.
     if (o.obs == "image" && !cam.wrist) {

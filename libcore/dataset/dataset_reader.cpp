@@ -21,6 +21,7 @@ struct TrackDataset::Episode {
   int N = 0, K = 0;
   npy::MappedArray actions, tracks, visible;
   std::optional<npy::MappedArray> images, wrist_images, cloud, cloud_offsets;
+  std::optional<npy::MappedArray> gripper_command;  // F32 [T]; absent: the label is the measured width
   std::optional<ImageCamera> camera;  // image datasets with a fixed camera (for se3_warp_image)
   double plane_z = 0;                 // mean height of the tracked points at frame 0
   Episode(const fs::path& dir)
@@ -64,6 +65,11 @@ TrackDataset TrackDataset::open(const fs::path& dir) {
     const float* xyz = reinterpret_cast<const float*>(ep->tracks.data());
     for (int64_t p = 0; p < ts[0] * ts[1]; ++p) ep->plane_z += xyz[p * ts[2] * 3 + 2] / static_cast<double>(ts[0] * ts[1]);
     if (d.obs_ == "image") ep->images.emplace(ed / "obs_image.npy");
+    if (e.value("gripper_command", false)) {
+      ep->gripper_command.emplace(ed / "gripper_command.npy");
+      if (ep->gripper_command->shape() != std::vector<int64_t>{ep->frames} || ep->gripper_command->header().dtype.descr() != "<f4")
+        throw Error("gripper_command.npy must be <f4 [frames]", ErrorContext{ed.string(), {}, "gripper_command", "rebuild the dataset"});
+    }
     if (d.config_.value("wrist_camera", false)) {
       if (!ep->images)
         throw Error("wrist_camera is set in a dataset without images (obs '" + d.obs_ + "')",
@@ -160,9 +166,11 @@ Sample TrackDataset::make_sample(const Episode& e, int64_t t, int drop, const Ei
   s.history = static_cast<int>(std::max<int64_t>(1, t - drop));
   s.drop = static_cast<int>(t - s.history);
   const Eigen::Matrix3d R_aug = T_aug ? Eigen::Matrix3d(T_aug->topLeftCorner<3, 3>()) : Eigen::Matrix3d::Identity();
-  auto action_at = [&](int64_t f, std::vector<float>& out) {
+  // Frame f's pose and width; `command_frame` >= 0 puts the gripper commanded there in its place.
+  auto action_at = [&](int64_t f, int64_t command_frame, std::vector<float>& out) {
     double a[kActionDim];
     for (int k = 0; k < kActionDim; ++k) a[k] = e.actions.at(f * kActionDim + k);
+    if (command_frame >= 0) a[kActionDim - 1] = e.gripper_command->at(command_frame);
     if (T_aug) {
       Eigen::Matrix<double, 6, 1> r6;
       for (int k = 0; k < 6; ++k) r6[k] = a[3 + k];
@@ -174,8 +182,11 @@ Sample TrackDataset::make_sample(const Episode& e, int64_t t, int drop, const Ei
     norm_.normalize_action(a);
     for (double v : a) out.push_back(static_cast<float>(v));
   };
-  action_at(t, s.proprio);
-  for (int h = 0; h < horizon_; ++h) action_at(std::min<int64_t>(t + 1 + h, e.frames - 1), s.actions);
+  action_at(t, -1, s.proprio);
+  for (int h = 0; h < horizon_; ++h) {
+    const int64_t f = std::min<int64_t>(t + 1 + h, e.frames - 1);
+    action_at(f, e.gripper_command ? f - 1 : -1, s.actions);  // the command that drove frame f - 1 to f
+  }
   // History: frames [0, L) of every track (relative tracks only rotate under augmentation).
   // Both arrays were written by build_dataset as F32 and U8 (checked in open()).
   const TrackHistoryView view{reinterpret_cast<const float*>(e.tracks.data()), e.visible.data(), e.N, e.K, e.frames};

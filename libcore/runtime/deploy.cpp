@@ -41,18 +41,21 @@ class RecordingPolicy : public sim::Policy {
   void reset(uint64_t seed, sim::SimEnv& env) override {
     seed_ = seed;
     writer_.reset();
-    timestamps_.clear(), tcp_.clear(), width_.clear(), cameras_.clear();
+    timestamps_.clear(), tcp_.clear(), width_.clear(), command_.clear(), cameras_.clear();
     preload_frames_ = 0;
     inner_.reset(seed, env);
   }
   void observe_preload(const sim::Observation& obs) override {
     write(obs);
+    command_.push_back(obs.gripper_width_m);  // the robot waits: its gripper holds its width
     ++preload_frames_;
     inner_.observe_preload(obs);
   }
   sim::Action act(const sim::Observation& obs) override {
     write(obs);
-    return inner_.act(obs);
+    const sim::Action action = inner_.act(obs);
+    command_.push_back(action.gripper_width_m);
+    return action;
   }
   void commit(const std::string& task, const sim::TrialResult& result) {
     if (!writer_) return;
@@ -68,7 +71,7 @@ class RecordingPolicy : public sim::Policy {
     meta.cameras = cameras_;
     std::map<std::string, std::vector<int64_t>> camera_ts;
     for (const auto& c : cameras_) camera_ts[c.serial] = timestamps_;
-    writer_->commit(meta, timestamps_, tcp_, width_, {}, camera_ts);
+    writer_->commit(meta, timestamps_, tcp_, width_, {}, camera_ts, command_);
     writer_.reset();
   }
 
@@ -104,7 +107,7 @@ class RecordingPolicy : public sim::Policy {
   std::unique_ptr<store::EpisodeWriter> writer_;
   std::vector<int64_t> timestamps_;
   std::vector<Pose7> tcp_;
-  std::vector<double> width_;
+  std::vector<double> width_, command_;  // measured and commanded gripper widths
   std::vector<store::CameraInfo> cameras_;
   int64_t preload_frames_ = 0;
 };

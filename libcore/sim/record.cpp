@@ -7,6 +7,7 @@
 #include <cmath>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "formats/rise/rise_layout.hpp"
@@ -59,7 +60,11 @@ EpisodeSummary record_episode(const RecordOptions& o, int k, const std::string& 
     if (!obs.preload && robot_start_ts < 0) robot_start_ts = ts;
     for (const CameraImage& cam : obs.cameras)
       writer.write_camera_frame(cam.camera.serial, ts, cam.color_bgr, cam.depth_mm);
-    writer.write_lowdim(ts, obs.tcp, obs.gripper_width_m);
+    // The expert acts on this frame before it is written: the RISE layout keeps the gripper's
+    // command beside its measured width (which stops on a held object, short of the command).
+    std::optional<Action> action;
+    if (!env.done() && !env.in_preload()) action = expert.act(env.world());
+    writer.write_lowdim(ts, obs.tcp, obs.gripper_width_m, action ? action->gripper_width_m : obs.gripper_width_m);
     if (o.ground_truth) {
       if (frame == 0) gt.set_first_frame(obs.cameras[0].exact);
       gt.add_frame(env, ts);
@@ -71,7 +76,7 @@ EpisodeSummary record_episode(const RecordOptions& o, int k, const std::string& 
       env.step_preload();
       ++es.preload_frames;
     } else {
-      env.step(expert.act(env.world()));
+      env.step(*action);
     }
   }
   es.result = env.result();

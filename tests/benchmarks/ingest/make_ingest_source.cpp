@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
       writer.write_camera_frame(serial, t0 + 33 * i, color, depth);
       Pose7 tcp;
       tcp << 0.5 + 0.001 * i, 0, 0.2, 0, 0, 1, 0;
-      writer.write_lowdim(t0 + 33 * i, tcp, 0.05);
+      writer.write_lowdim(t0 + 33 * i, tcp, 0.05, 0.05);
     }
     rise::EpisodeMetadata meta;
     meta.finish_time_ms = t0 + 33 * frames;

@@ -153,6 +153,7 @@ TEST_P(IngestRh20t, DecodesVideosDictsAndExtrinsics) {
   for (int i = 0; i < kFrames - 1; ++i) {
     EXPECT_LT((ep.tcp_pose(i) - fx.tcp(i)).norm(), 1e-12);
     EXPECT_NEAR(ep.gripper_width_m(i), (80.0 - 5 * i) / 1000.0, 1e-12);
+    EXPECT_NEAR(ep.gripper_command_m(i), 0.05, 1e-12) << "gripper_info is the width, gripper_command the command";
     EXPECT_NEAR(ep.joints(i)[3], 0.1 * i, 1e-12);
     const cv::Mat d = ep.depth(fx.serial, i);
     int wrong = 0;

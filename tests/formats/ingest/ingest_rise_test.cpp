@@ -60,6 +60,7 @@ TEST(IngestRise, PreservesPosesGripperCalibrationAndPixels) {
     EXPECT_EQ(ep.timestamp_ms(i), fx.timestamp(i));
     EXPECT_LT((ep.tcp_pose(i) - fx.tcp(i)).norm(), 1e-12) << "frame " << i;
     EXPECT_NEAR(ep.gripper_width_m(i), fx.gripper_width_m(i), 1e-12);
+    EXPECT_NEAR(ep.gripper_command_m(i), fx.gripper_command_m(i), 1e-12);
     EXPECT_EQ(cv::norm(ep.color(fx.serial, i), fx.color(i), cv::NORM_INF), 0) << "colour must be lossless";
     EXPECT_EQ(cv::norm(ep.depth(fx.serial, i), fx.depth_mm(i), cv::NORM_INF), 0) << "depth must be lossless";
   }
@@ -87,6 +88,9 @@ TEST(IngestRise, SampleDataIngestsAndValidates) {
   EXPECT_LT((ep.camera("750612070851").T_base_cam - rigid_inverse(T_cam_marker)).norm(), 1e-9);
   EXPECT_NEAR(ep.gripper_width_m(0), 0.095, 1e-12);   // permillage 1000
   EXPECT_NEAR(ep.gripper_width_m(9), 0.0285, 1e-12);  // permillage 300
+  // RISE's own recordings keep only the command: it stands for the width too.
+  EXPECT_FALSE(ep.has_gripper_command());
+  EXPECT_EQ(ep.gripper_command_m(9), ep.gripper_width_m(9));
   const auto report = store::validate_store(dir / "store", {});
   EXPECT_TRUE(report.ok()) << (report.violations.empty() ? "" : report.violations[0].to_string());
   EXPECT_EQ(tree_digest(src), before) << "ingest must never modify its source";

@@ -28,6 +28,7 @@ Pose7 RiseFixture::tcp(int i) const {
 }
 
 double RiseFixture::gripper_width_m(int i) const { return i < frames / 2 ? 0.08 : 0.02; }
+double RiseFixture::gripper_command_m(int i) const { return i < frames / 2 ? 0.08 : 0.005; }  // closed on a 2 cm object
 
 cv::Mat RiseFixture::color(int i) const {
   cv::Mat img(height, width, CV_8UC3);
@@ -56,7 +57,7 @@ void RiseFixture::write_episode(const fs::path& root, const std::string& name, s
   rise::EpisodeWriter writer(episode_dir(root, name), calib_id);
   for (int i = 0; i < frames; ++i) {
     writer.write_camera_frame(serial, timestamp(i), color(i), depth_mm(i));
-    writer.write_lowdim(timestamp(i), tcp(i), gripper_width_m(i));
+    writer.write_lowdim(timestamp(i), tcp(i), gripper_width_m(i), gripper_command_m(i));
   }
   rise::EpisodeMetadata meta;
   meta.finish_time_ms = timestamp(frames - 1);

@@ -26,7 +26,8 @@ struct RiseFixture {
   Eigen::Matrix3d K() const;
   Eigen::Matrix4d T_base_cam() const;
   Pose7 tcp(int i) const;
-  double gripper_width_m(int i) const;
+  double gripper_width_m(int i) const;    // measured (gripper_info/)
+  double gripper_command_m(int i) const;  // commanded (gripper_command/)
   cv::Mat color(int i) const;
   cv::Mat depth_mm(int i) const;
 

@@ -151,13 +151,49 @@ TEST(Dataset, ActionChunkIsTheNextFramesWithTheLastRepeated) {
     for (int k = 0; k < 10; ++k) a[k] = s.actions[static_cast<size_t>(h) * 10 + k];
     ds.normalization().denormalize_action(a);
     EXPECT_NEAR(a[0], fx.tcp(frame)[0], 1e-6) << "h = " << h;
-    EXPECT_NEAR(a[9], fx.gripper_width_m(frame), 1e-6);
+    EXPECT_NEAR(a[9], fx.gripper_command_m(frame - 1), 1e-6) << "the gripper label is the command, not the width";
   }
   double p[10];
   for (int k = 0; k < 10; ++k) p[k] = s.proprio[static_cast<size_t>(k)];
   ds.normalization().denormalize_action(p);
   EXPECT_NEAR(p[2], fx.tcp(26)[2], 1e-6) << "proprioception is frame t";
   EXPECT_EQ(s.image.size(), cv::Size(32, 24));
+}
+
+TEST(Dataset, TheGripperLabelIsTheCommandThatDroveEachFrame) {
+  // The fixture closes at frame 15: commanded 5 mm, measured 20 mm (the fingers stop on the object).
+  const TrackDataset ds = TrackDataset::open(built().dir / "ds");
+  const auto& fx = built().fx;
+  const Sample s = ds.sample_at("ep_a", 12, 0);
+  auto gripper = [&](const std::vector<float>& v, size_t h) {
+    double a[10];
+    for (int k = 0; k < 10; ++k) a[k] = v[h * 10 + k];
+    ds.normalization().denormalize_action(a);
+    return a[9];
+  };
+  EXPECT_NEAR(gripper(s.actions, 2), 0.08, 1e-6) << "frame 15 was driven by frame 14's open command";
+  EXPECT_NEAR(gripper(s.actions, 3), 0.005, 1e-6) << "frame 16 by frame 15's closing command";
+  EXPECT_NEAR(gripper(s.proprio, 0), fx.gripper_width_m(12), 1e-6) << "proprioception is the measured width";
+  const Sample held = ds.sample_at("ep_a", 20, 0);
+  EXPECT_NEAR(gripper(held.proprio, 0), 0.02, 1e-6);
+  EXPECT_NEAR(gripper(held.actions, 0), 0.005, 1e-6);
+
+  // A store that kept one width (RISE's own recordings): the label is the next frame's width.
+  const fs::path dir = test::scratch_dir("dataset_one_width");
+  fx.write_calibration(dir / "src");
+  fx.write_episode(dir / "src", "ep_a", fx.timestamp(6));
+  fx.write_episode(dir / "src", "ep_b", fx.timestamp(6));
+  for (const auto* e : {"ep_a", "ep_b"}) ASSERT_GT(fs::remove_all(fx.episode_dir(dir / "src", e) / ("cam_" + fx.serial) / "gripper_info"), 0u);
+  perception::TrackStageOptions to;
+  to.tracker.kind = perception::TrackerKind::kEndEffector;
+  to.variant = "ee";
+  test::ingest_and_track(dir / "src", dir / "store", to);
+  build_dataset(fixture_dataset_options(dir, "ds"));
+  const TrackDataset one = TrackDataset::open(dir / "ds");
+  const Sample o = one.sample_at("ep_a", 12, 0);
+  for (size_t h = 0; h < 8; ++h)
+    EXPECT_NEAR(gripper(o.actions, h), fx.gripper_command_m(static_cast<int>(13 + h)), 1e-6) << "h = " << h;
+  EXPECT_FALSE(fs::exists(dir / "ds" / "episodes" / "ep_a" / "gripper_command.npy"));
 }
 
 TEST(Dataset, TrainingSamplesDrawDropsValidationNever) {

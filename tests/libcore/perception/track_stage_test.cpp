@@ -39,7 +39,7 @@ fs::path make_store(const test::SyntheticScene& scene, const std::string& name) 
     writer.write_camera_frame(serial, 1000 + 100 * f, color, depth);
     Pose7 tcp;
     tcp << 0.5, 0, 0.3, 1, 0, 0, 0;
-    writer.write_lowdim(1000 + 100 * f, tcp, 0.05);
+    writer.write_lowdim(1000 + 100 * f, tcp, 0.05, 0.05);
   }
   rise::EpisodeMetadata meta;
   meta.finish_time_ms = 1000 + 100 * scene.frames;

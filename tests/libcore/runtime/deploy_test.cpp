@@ -2,6 +2,7 @@
 // expert through tracking / ensembling / safety, the watchdog, recording and the report.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <opencv2/core.hpp>
 
@@ -290,6 +291,8 @@ TEST(Deploy, RecordWritesEveryRolloutAsAValidStoreEpisode) {
   EXPECT_EQ(ep.num_frames(), r.trials[0].frames - 1);  // every observed frame (not the state after the last step)
   EXPECT_EQ(ep.meta().task, "add_salt");
   EXPECT_EQ(ep.color(ep.meta().cameras[0].serial, 0).cols, kWidth);
+  ASSERT_TRUE(ep.has_gripper_command()) << "the policy's commands are kept beside the measured widths";
+  for (int64_t i = 0; i < ep.num_frames(); ++i) EXPECT_TRUE(std::isfinite(ep.gripper_command_m(i)));
   store::ValidateOptions vo;
   EXPECT_TRUE(store::validate_store(store_dir, vo).ok());
   fs::remove_all(store_dir);

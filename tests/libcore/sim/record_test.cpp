@@ -2,6 +2,7 @@
 // truth answers surface-point queries consistently with the recorded depth.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <unistd.h>
@@ -10,6 +11,7 @@
 
 #include "formats/ingest/ingest.hpp"
 #include "formats/rise/rise_layout.hpp"
+#include "formats/store/store.hpp"
 #include "formats/store/store_validate.hpp"
 #include "libcore/sim/ground_truth.hpp"
 #include "libcore/sim/record.hpp"
@@ -108,6 +110,18 @@ TEST(Record, WritesTheRiseLayoutThatIngestAndValidateAccept) {
   const store::ValidateSummary vs = store::validate_store(out / "store", store::ValidateOptions{});
   for (const auto& v : vs.violations) ADD_FAILURE() << v.to_string();
   EXPECT_TRUE(vs.ok());
+  // The store keeps the expert's gripper command beside the measured width: while it holds the
+  // object the command is 1 cm narrower (the fingers stop on the object); at rest they agree.
+  const store::Episode e = store::Store::open(out / "store").episode("episode_0000");
+  ASSERT_TRUE(e.has_gripper_command());
+  int held = 0, agree = 0;
+  for (int64_t i = 0; i < e.num_frames(); ++i) {
+    const double diff = e.gripper_width_m(i) - e.gripper_command_m(i);
+    if (std::abs(diff - 0.01) < 1e-6) ++held;
+    if (std::abs(diff) < 1e-9) ++agree;
+  }
+  EXPECT_GT(held, 10) << "frames holding the object";
+  EXPECT_GT(agree, 10) << "frames at rest";
   fs::remove_all(out);
 }
 
