@@ -246,6 +246,8 @@ EpisodePlan plan_rh20t(const SourceEpisode& source, const IngestOptions& options
     }
     if (has_joints) plan.joints.push_back(joints[sync.matched[tcp_stream + 2][k]].second->as_doubles((tf / "joint.npy").string()));
   }
+  // Commands only where some entries lack gripper_info: the width alone is the consistent record.
+  if (plan.gripper_command_m.size() != plan.gripper_width_m.size()) plan.gripper_command_m.clear();
   // Each video is streamed once in order, so duplicate picks must stay non-decreasing.
   for (auto& c : plan.cameras)
     if (!std::is_sorted(c.color_video_index.begin(), c.color_video_index.end()) ||
