@@ -72,17 +72,16 @@ LowdimSamples read_lowdim(const fs::path& dir, size_t min_values, const std::str
   return s;
 }
 
-bool has_lowdim_dir(const fs::path& episode, const std::vector<std::string>& serials, const std::string& name) {
-  if (fs::is_directory(episode / name)) return true;
-  for (const auto& s : serials)
-    if (fs::is_directory(episode / ("cam_" + s) / name)) return true;
-  return false;
-}
-
-fs::path find_lowdim_dir(const fs::path& episode, const std::vector<std::string>& serials, const std::string& name) {
+// The episode's `name`/ folder, beside the camera folders or inside one of them; empty if none.
+std::optional<fs::path> lowdim_dir(const fs::path& episode, const std::vector<std::string>& serials, const std::string& name) {
   if (fs::is_directory(episode / name)) return episode / name;
   for (const auto& s : serials)
     if (fs::is_directory(episode / ("cam_" + s) / name)) return episode / ("cam_" + s) / name;
+  return std::nullopt;
+}
+
+fs::path find_lowdim_dir(const fs::path& episode, const std::vector<std::string>& serials, const std::string& name) {
+  if (std::optional<fs::path> dir = lowdim_dir(episode, serials, name)) return *dir;
   throw Error("missing " + name + "/ folder", ErrorContext{(episode / name).string(), {}, name,
                                                           "RISE episodes keep " + name + "/<ms>.npy beside the camera folders or inside cam_<serial>/"});
 }
@@ -227,8 +226,8 @@ EpisodePlan plan_rise(const SourceEpisode& source, const IngestOptions& options)
   // The measured width, when the recorder kept it apart from the command (histpol sim record
   // does; RISE's own recordings keep only the command, which then stands for both).
   std::optional<LowdimSamples> gripper_info;
-  if (has_lowdim_dir(dir, serials, "gripper_info"))
-    gripper_info = read_lowdim(find_lowdim_dir(dir, serials, "gripper_info"), 1, "gripper_info");
+  if (const std::optional<fs::path> info_dir = lowdim_dir(dir, serials, "gripper_info"))
+    gripper_info = read_lowdim(*info_dir, 1, "gripper_info");
 
   // Episode clock: the reference camera's frames up to finish_time.
   std::vector<int64_t> reference;
