@@ -178,6 +178,8 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
     t.decisions = result.decisions;
     t.grasp_attempts = result.grasp_attempts;
     t.pours = result.pours;
+    t.placements = result.placements;
+    t.dips = result.dips;
     t.timed_out = result.timed_out;
     t.objects_at_start = result.objects_at_start;
     t.frames = static_cast<int>(s.frames);

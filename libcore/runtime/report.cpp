@@ -70,8 +70,20 @@ nlohmann::json trial_json(const TrialReport& t) {
     pours.push_back({{"frame", p.frame}, {"tool", p.tool}, {"caught", p.caught}, {"container", p.container},
                      {"offset_mm", {mm.x(), mm.y(), mm.z()}}, {"opening_radius_mm", 1000.0 * p.opening_radius_m}});
   }
+  nlohmann::json placements = nlohmann::json::array();
+  for (const auto& p : t.placements) {
+    const sim::Vec3 mm = 1000.0 * p.offset_m;
+    placements.push_back({{"frame", p.frame}, {"object", p.object}, {"support", p.support}, {"nearest", p.nearest},
+                          {"offset_mm", {mm.x(), mm.y(), mm.z()}}});
+  }
+  nlohmann::json dips = nlohmann::json::array();
+  for (const auto& dip : t.dips) {
+    const sim::Vec3 mm = 1000.0 * dip.blade_m, zone = 1000.0 * dip.zone_m;
+    dips.push_back({{"frame", dip.frame}, {"loaded", dip.loaded}, {"blade_mm", {mm.x(), mm.y(), mm.z()}},
+                    {"zone_mm", {zone.x(), zone.y(), zone.z()}}});
+  }
   return {{"seed", t.seed}, {"success", t.success}, {"num_decisions", t.num_decisions}, {"decisions", d}, {"grasp_attempts", g},
-          {"pours", pours}, {"timed_out", t.timed_out}, {"objects_at_start", layout},
+          {"pours", pours}, {"placements", placements}, {"dips", dips}, {"timed_out", t.timed_out}, {"objects_at_start", layout},
           {"frames", t.frames}, {"preload_frames", t.preload_frames}, {"queries", t.queries}, {"lag_mean", t.lag_mean},
           {"lag_max", t.lag_max}, {"safety", t.safety.to_json()}};
 }
@@ -113,6 +125,17 @@ TrialReport trial_from(const nlohmann::json& j) {
       p.opening_radius_m = q.at("opening_radius_mm").get<double>() / 1000.0;
       t.pours.push_back(p);
     }
+  const auto vec3_m = [](const nlohmann::json& mm) -> sim::Vec3 {  // a value, not an Eigen expression
+    const auto v = mm.get<std::array<double, 3>>();
+    return sim::Vec3(v[0], v[1], v[2]) / 1000.0;
+  };
+  if (j.contains("placements"))  // likewise
+    for (const auto& q : j.at("placements"))
+      t.placements.push_back({q.at("frame").get<int>(), q.at("object").get<std::string>(), q.at("support").get<std::string>(),
+                              q.at("nearest").get<std::string>(), vec3_m(q.at("offset_mm"))});
+  if (j.contains("dips"))  // likewise
+    for (const auto& q : j.at("dips"))
+      t.dips.push_back({q.at("frame").get<int>(), q.at("loaded").get<bool>(), vec3_m(q.at("blade_mm")), vec3_m(q.at("zone_mm"))});
   t.timed_out = j.value("timed_out", false);  // likewise
   if (j.contains("objects_at_start"))           // likewise
     for (const auto& o : j.at("objects_at_start")) {
@@ -143,6 +166,18 @@ nlohmann::json pours_json(const sim::PourSummary& p) {
   return {{"pours", p.pours}, {"caught", p.caught}, {"caught_by", p.caught_by}, {"trials_without_pour", p.trials_without_pour},
           {"mean_offset_mm", {m.x(), m.y(), m.z()}}, {"sd_offset_mm", {sd.x(), sd.y(), sd.z()}},
           {"mean_miss_distance_mm", p.mean_miss_distance_mm}};
+}
+
+nlohmann::json placements_json(const sim::PlacementSummary& p) {
+  return {{"placements", p.placements}, {"on_table", p.on_table}, {"landed_on", p.landed_on},
+          {"table_mean_distance_mm", p.table_mean_distance_mm}, {"table_sd_distance_mm", p.table_sd_distance_mm}};
+}
+
+nlohmann::json dips_json(const sim::DipSummary& d) {
+  const sim::Vec3 &m = d.missed_mean_blade_mm, &sd = d.missed_sd_blade_mm;
+  return {{"dips", d.dips}, {"loaded", d.loaded}, {"trials_with_dip", d.trials_with_dip},
+          {"missed_mean_blade_mm", {m.x(), m.y(), m.z()}}, {"missed_sd_blade_mm", {sd.x(), sd.y(), sd.z()}},
+          {"missed_outside", {{"x", d.out_x}, {"y", d.out_y}, {"z", d.out_z}}}};
 }
 
 std::string percent(double x) {
@@ -178,6 +213,18 @@ sim::PourSummary DeployReport::pour_summary() const {
   return sim::summarize_pours(per_trial);
 }
 
+sim::PlacementSummary DeployReport::placement_summary() const {
+  std::vector<std::vector<sim::PlacementRecord>> per_trial;
+  for (const auto& t : trials) per_trial.push_back(t.placements);
+  return sim::summarize_placements(per_trial);
+}
+
+sim::DipSummary DeployReport::dip_summary() const {
+  std::vector<std::vector<sim::DipRecord>> per_trial;
+  for (const auto& t : trials) per_trial.push_back(t.dips);
+  return sim::summarize_dips(per_trial);
+}
+
 nlohmann::json DeployReport::to_json() const {
   nlohmann::json trials_json = nlohmann::json::array();
   for (const auto& t : trials) trials_json.push_back(trial_json(t));
@@ -189,7 +236,8 @@ nlohmann::json DeployReport::to_json() const {
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
           {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"grasps", grasps_json(grasps())},
-          {"pours", pours_json(pour_summary())},
+          {"pours", pours_json(pour_summary())}, {"placements", placements_json(placement_summary())},
+          {"dips", dips_json(dip_summary())},
           {"elapsed_s", elapsed_s}, {"trials", trials_json}};
 }
 
@@ -231,6 +279,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.elapsed_s = j.at("elapsed_s");
     r.grasps_recorded = j.contains("grasps");
     r.pours_recorded = j.contains("pours");
+    r.placements_recorded = j.contains("placements");
     r.timeouts_recorded = !j.at("trials").empty() && j.at("trials").front().contains("timed_out");
     for (const auto& t : j.at("trials")) r.trials.push_back(trial_from(t));
     return r;
@@ -342,17 +391,43 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
                   g.first_out_z, g.first_out_yaw);
     out += buf;
     const sim::PourSummary p = r.pour_summary();
-    if (!r.pours_recorded || p.pours == 0) continue;  // tasks that never pour say nothing
-    const sim::Vec3 &pm = p.mean_offset_mm, &psd = p.sd_offset_mm;
-    std::string by;
-    for (const auto& [container, n] : p.caught_by) by += (by.empty() ? " (" : ", ") + container + " " + std::to_string(n);
-    if (!by.empty()) by += ")";
-    std::snprintf(buf, sizeof buf,
-                  "  pours: %d of %d caught by a container%s, %d trials never poured; spout from the nearest rim's centre "
-                  "(%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses %.0f mm beyond the opening on average\n",
-                  p.caught, p.pours, by.c_str(), p.trials_without_pour, pm.x(), pm.y(), pm.z(), psd.x(), psd.y(), psd.z(),
-                  p.mean_miss_distance_mm);
-    out += buf;
+    if (r.pours_recorded && p.pours > 0) {  // tasks that never pour say nothing
+      const sim::Vec3 &pm = p.mean_offset_mm, &psd = p.sd_offset_mm;
+      std::string by;
+      for (const auto& [container, n] : p.caught_by) by += (by.empty() ? " (" : ", ") + container + " " + std::to_string(n);
+      if (!by.empty()) by += ")";
+      std::snprintf(buf, sizeof buf,
+                    "  pours: %d of %d caught by a container%s, %d trials never poured; spout from the nearest rim's centre "
+                    "(%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses %.0f mm beyond the opening on average\n",
+                    p.caught, p.pours, by.c_str(), p.trials_without_pour, pm.x(), pm.y(), pm.z(), psd.x(), psd.y(), psd.z(),
+                    p.mean_miss_distance_mm);
+      out += buf;
+    }
+    if (!r.placements_recorded) continue;
+    const sim::PlacementSummary pl = r.placement_summary();
+    if (pl.placements > 0) {
+      std::string on;
+      for (const auto& [support, n] : pl.landed_on) on += (on.empty() ? "" : ", ") + support + " " + std::to_string(n);
+      std::snprintf(buf, sizeof buf,
+                    "  placements: %d (on %s); those on the table %.0f +- %.0f mm from the nearest object standing on it\n",
+                    pl.placements, on.c_str(), pl.table_mean_distance_mm, pl.table_sd_distance_mm);
+      out += buf;
+    }
+    const sim::DipSummary d = r.dip_summary();
+    if (d.dips > 0) {  // tasks without a candy bin say nothing
+      std::snprintf(buf, sizeof buf, "  scoops: %d dips into the candy bin in %d trials, %d loaded", d.dips, d.trials_with_dip,
+                    d.loaded);
+      out += buf;
+      const sim::Vec3 &dm = d.missed_mean_blade_mm, &dsd = d.missed_sd_blade_mm;
+      if (d.loaded < d.dips) {
+        std::snprintf(buf, sizeof buf,
+                      "; the empty ones' blade at (%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm in the bin's frame, "
+                      "outside x/y/z %d/%d/%d",
+                      dm.x(), dm.y(), dm.z(), dsd.x(), dsd.y(), dsd.z(), d.out_x, d.out_y, d.out_z);
+        out += buf;
+      }
+      out += "\n";
+    }
   }
   return out;
 }

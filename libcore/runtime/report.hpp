@@ -22,6 +22,8 @@ struct TrialReport {
   std::vector<sim::DecisionRecord> decisions;
   std::vector<sim::GraspAttempt> grasp_attempts;  // empty in reports written before they were recorded
   std::vector<sim::PourRecord> pours;             // likewise
+  std::vector<sim::PlacementRecord> placements;   // likewise
+  std::vector<sim::DipRecord> dips;               // likewise
   bool timed_out = false;                         // the time limit ended it while the robot acted (false in older reports)
   std::vector<sim::ObjectPlacement> objects_at_start;  // the layout the robot started on (empty in older reports)
   int frames = 0, preload_frames = 0;
@@ -61,6 +63,9 @@ struct DeployReport {
   sim::GraspSummary grasps() const;  // over the trials' grasp attempts
   bool pours_recorded = true;        // false for reports written before pours were
   sim::PourSummary pour_summary() const;
+  bool placements_recorded = true;   // false for reports written before placements and dips were
+  sim::PlacementSummary placement_summary() const;
+  sim::DipSummary dip_summary() const;
   bool timeouts_recorded = true;     // false for reports written before time-outs were
   int timed_out_trials() const;
 

@@ -13,6 +13,7 @@ add_library(histpol_sim
   metrics.cpp
   significance.cpp
   env.cpp
+  trial_records.cpp
   ground_truth.cpp
   record.cpp
   view.cpp

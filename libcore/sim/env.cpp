@@ -53,6 +53,8 @@ void SimEnv::reset(uint64_t seed) {
   last_events_.clear();
   grasp_attempts_.clear();
   pours_.clear();
+  placements_.clear();
+  dips_.reset();
   objects_at_start_.clear();
   closing_.reset();
   cache_frame_ = -1;
@@ -84,6 +86,9 @@ void SimEnv::step(const Action& action) {
   dispatch(last_events_);
   observe_closing(width_before, held_before, frame_);
   record_pours();
+  for (const Event& e : last_events_)
+    if (auto placement = placement_of(world_, e)) placements_.push_back(*placement);
+  dips_.observe(world_, last_events_, frame_);
   ++robot_steps_;
   // At rest = still inside a small neighbourhood of where the rest began (kRestRadiusM). Measured
   // against that anchor rather than step to step, so a policy that jitters in place (each new
@@ -199,6 +204,7 @@ void SimEnv::record_pours() {
 
 void SimEnv::finish(int frame, bool timed_out) {
   end_closing();
+  dips_.finish();
   Event stop;
   stop.type = EventType::Stop;
   stop.frame = frame;
@@ -212,7 +218,7 @@ void SimEnv::finish(int frame, bool timed_out) {
 }
 
 TrialResult SimEnv::result() const {
-  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_, timed_out_,
+  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_, placements_, dips_.dips(), timed_out_,
           objects_at_start_};
 }
 

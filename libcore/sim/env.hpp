@@ -14,6 +14,7 @@
 #include "libcore/sim/metrics.hpp"
 #include "libcore/sim/renderer.hpp"
 #include "libcore/sim/task.hpp"
+#include "libcore/sim/trial_records.hpp"
 #include "libcore/sim/world.hpp"
 
 namespace histpol::sim {
@@ -141,6 +142,8 @@ class SimEnv {
   std::vector<Event> last_events_;
   std::vector<GraspAttempt> grasp_attempts_;
   std::vector<PourRecord> pours_;
+  std::vector<PlacementRecord> placements_;
+  DipTracker dips_;
   std::vector<ObjectPlacement> objects_at_start_;
   std::optional<GraspAttempt> closing_;  // the closing in progress
   double closing_nearest_m_ = 0, closing_min_width_m_ = 0, closing_start_width_m_ = 0;

@@ -130,7 +130,7 @@ void Expert::compile(const Skill& sk, const World& w) {
       const Pose T = w.pose(sk.object);
       const Pose rel = w.robot.tcp.inverse() * T;
       const Pose bin = w.pose(sk.target);
-      const Vec3 blade_local(-0.5 * o.spec.dims[1], 0, 0.004);
+      const Vec3 blade_local = shovel_blade_point(o, Pose::Identity());
       const Mat3 R = rot_z(yaw_of(T));
       const Vec3 blade_goal = bin.translation() + Vec3(0, 0, w.object(sk.target).spec.dims[3] + 0.012);
       // Handle raised over the bin wall while the blade digs in, then levelled as it scoops.
@@ -149,7 +149,7 @@ void Expert::compile(const Skill& sk, const World& w) {
       const ObjectState& o = w.object(sk.object);
       const Pose T = w.pose(sk.object);
       const Pose rel = w.robot.tcp.inverse() * T;
-      const Vec3 blade_local(-0.5 * o.spec.dims[1], 0, 0.004);
+      const Vec3 blade_local = shovel_blade_point(o, Pose::Identity());
       const Mat3 R = rot_z(yaw_of(T));
       const Vec3 blade_goal = w.pose(sk.target).translation() + Vec3(0, 0, w.object(sk.target).shape.height + 0.05);
       const Pose level = make_pose(blade_goal - R * blade_local, R) * rel.inverse();

@@ -103,6 +103,48 @@ PourSummary summarize_pours(const std::vector<std::vector<PourRecord>>& pours_pe
   return s;
 }
 
+PlacementSummary summarize_placements(const std::vector<std::vector<PlacementRecord>>& placements_per_trial) {
+  PlacementSummary s;
+  std::vector<double> distances_mm;
+  for (const auto& trial : placements_per_trial)
+    for (const PlacementRecord& p : trial) {
+      ++s.placements;
+      ++s.landed_on[p.support];
+      if (p.support != "table") continue;
+      ++s.on_table;
+      if (!p.nearest.empty()) distances_mm.push_back(1000.0 * p.offset_m.head<2>().norm());
+    }
+  if (!distances_mm.empty()) {
+    double sum = 0, sum2 = 0;
+    for (double d : distances_mm) sum += d;
+    s.table_mean_distance_mm = sum / distances_mm.size();
+    for (double d : distances_mm) sum2 += (d - s.table_mean_distance_mm) * (d - s.table_mean_distance_mm);
+    s.table_sd_distance_mm = std::sqrt(sum2 / distances_mm.size());
+  }
+  return s;
+}
+
+DipSummary summarize_dips(const std::vector<std::vector<DipRecord>>& dips_per_trial) {
+  DipSummary s;
+  std::vector<Vec3> missed_mm;
+  for (const auto& trial : dips_per_trial) {
+    if (!trial.empty()) ++s.trials_with_dip;
+    for (const DipRecord& d : trial) {
+      ++s.dips;
+      if (d.loaded) {
+        ++s.loaded;
+        continue;
+      }
+      missed_mm.push_back(1000.0 * d.blade_m);
+      if (std::abs(d.blade_m.x()) >= d.zone_m.x()) ++s.out_x;
+      if (std::abs(d.blade_m.y()) >= d.zone_m.y()) ++s.out_y;
+      if (d.blade_m.z() >= d.zone_m.z()) ++s.out_z;
+    }
+  }
+  mean_and_sd(missed_mm, s.missed_mean_blade_mm, s.missed_sd_blade_mm);
+  return s;
+}
+
 double chance_decision_accuracy(const std::vector<int>& options) {
   double reach = 1.0, made = 0.0, correct = 0.0;
   for (int n : options) {

@@ -40,6 +40,29 @@ struct PourRecord {
   double opening_radius_m = 0;      // its opening: a spout farther from the axis misses
 };
 
+// Where an object the robot let go came to rest: on what, and how far from the nearest object
+// standing on the table (a coaster, a box, a bowl). A toy that landed on the table 25 mm from a
+// coaster's centre missed that coaster; one 150 mm from every coaster was put nowhere near one
+// (docs/metrics.md, "Placements").
+struct PlacementRecord {
+  int frame = 0;
+  std::string object;
+  std::string support;           // "table", or the object it landed on
+  std::string nearest;           // the nearest other object standing on the table ("" if none)
+  Vec3 offset_m = Vec3::Zero();  // the object's origin minus the nearest's, world axes (z = 0)
+};
+
+// One dip of the held, empty shovel's blade into a candy bin: from when it came down past the
+// bin's rim, within 30 mm of its walls, to when it left. Where the blade was, in the bin's frame,
+// when it loaded or, if it never did, at its lowest; `zone` is where it would have loaded
+// (docs/metrics.md, "Scoops").
+struct DipRecord {
+  int frame = 0;                  // robot frame the dip began
+  bool loaded = false;
+  Vec3 blade_m = Vec3::Zero();    // bin frame: origin at the bin's bottom centre
+  Vec3 zone_m = Vec3::Zero();     // ScoopZone half_x, half_y, max_z
+};
+
 // Where an object stood when the robot's phase began (after any pre-loaded frames): the layout a
 // trial's decisions were made on, so a report can be read against the scene without re-recording it.
 struct ObjectPlacement {
@@ -53,6 +76,8 @@ struct TrialResult {
   bool success = false;
   std::vector<GraspAttempt> grasp_attempts;
   std::vector<PourRecord> pours;
+  std::vector<PlacementRecord> placements;
+  std::vector<DipRecord> dips;
   bool timed_out = false;  // the time limit ended it while the robot still acted: no final stop was judged
   std::vector<ObjectPlacement> objects_at_start;  // every object, in the world's order
 };
@@ -81,6 +106,25 @@ struct GraspSummary {
   int first_out_x = 0, first_out_y = 0, first_out_z = 0, first_out_yaw = 0;
 };
 GraspSummary summarize_grasps(const std::vector<std::vector<GraspAttempt>>& attempts_per_trial);
+
+// Placements over trials: where released objects landed, and how far from the nearest table
+// object those that landed on the table were.
+struct PlacementSummary {
+  int placements = 0, on_table = 0;
+  std::map<std::string, int> landed_on;  // support name -> placements
+  double table_mean_distance_mm = 0, table_sd_distance_mm = 0;  // horizontal, to the nearest table object
+};
+PlacementSummary summarize_placements(const std::vector<std::vector<PlacementRecord>>& placements_per_trial);
+
+// Dips over trials: how many loaded, where the blade was in those that did not, and which bound
+// of the ScoopZone each of those missed (one may miss several).
+struct DipSummary {
+  int dips = 0, loaded = 0;
+  int trials_with_dip = 0;
+  Vec3 missed_mean_blade_mm = Vec3::Zero(), missed_sd_blade_mm = Vec3::Zero();
+  int out_x = 0, out_y = 0, out_z = 0;
+};
+DipSummary summarize_dips(const std::vector<std::vector<DipRecord>>& dips_per_trial);
 
 struct Metrics {
   int trials = 0;

@@ -366,6 +366,15 @@ int World::container_under(const Vec3& p, int exclude) const {
   return -1;
 }
 
+ScoopZone scoop_zone(const ObjectState& candy_bin) {
+  const auto& d = candy_bin.spec.dims;  // half_x, half_y, height, wall
+  return {d[0] - d[3], d[1] - d[3], 0.6 * candy_bin.shape.height};
+}
+
+Vec3 shovel_blade_point(const ObjectState& shovel, const Pose& T_base_shovel) {
+  return T_base_shovel * Vec3(-0.5 * shovel.spec.dims[1], 0, 0.004);  // mid-blade, just above its floor
+}
+
 void World::detect_pour_and_scoop(int frame, std::vector<Event>& events) {
   if (robot.held < 0) return;
   const int i = robot.held;
@@ -383,15 +392,13 @@ void World::detect_pour_and_scoop(int frame, std::vector<Event>& events) {
       o.pouring = false;
     }
   } else if (o.spec.kind == Kind::Shovel) {
-    const Vec3 blade = T * Vec3(-0.5 * o.spec.dims[1], 0, 0.004);
+    const Vec3 blade = shovel_blade_point(o, T);
     const double tilt = tilt_of(T);
     if (!o.loaded) {
       for (int j = 0; j < num_objects(); ++j) {
         const ObjectState& b = objects_[j];
         if (b.spec.kind != Kind::CandyBin) continue;
-        const Vec3 local = pose(j).inverse() * blade;
-        if (std::abs(local.x()) < b.spec.dims[0] - b.spec.dims[3] &&
-            std::abs(local.y()) < b.spec.dims[1] - b.spec.dims[3] && local.z() < 0.6 * b.shape.height) {
+        if (scoop_zone(b).contains(pose(j).inverse() * blade)) {
           o.loaded = o.show_extra = true;
           events.push_back({EventType::Scoop, i, j, frame, false});
           break;

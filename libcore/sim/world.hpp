@@ -116,6 +116,18 @@ double finger_alignment(const Pose& tcp, const Pose& T_base_obj);
 // That angle folded to [0, 90] degrees (the fingers are symmetric).
 double finger_yaw_error_deg(const Pose& tcp, const Pose& T_base_obj);
 
+// Where a shovel's blade loads candies from a candy bin, in the bin's frame: inside its walls and
+// below 60 % of its height (World::detect_pour_and_scoop).
+struct ScoopZone {
+  double half_x = 0, half_y = 0, max_z = 0;
+  bool contains(const Vec3& local) const {
+    return std::abs(local.x()) < half_x && std::abs(local.y()) < half_y && local.z() < max_z;
+  }
+};
+ScoopZone scoop_zone(const ObjectState& candy_bin);
+// The point of a shovel's blade that must enter the ScoopZone, in the base frame.
+Vec3 shovel_blade_point(const ObjectState& shovel, const Pose& T_base_shovel);
+
 Pose ready_tcp_pose();
 // A top-down TCP orientation whose fingers close along world direction (-sin yaw, cos yaw, 0).
 Mat3 top_down(double yaw);

@@ -203,6 +203,44 @@ TEST(Report, RuntimeLinesCarryRatesLagAndSafety) {
             std::string::npos) << line;
 }
 
+TEST(Report, PlacementsAndDipsRoundTripAndAreSummedUpInTheRuntimeLines) {
+  DeployReport r = make("HistACT", "three_scoop", 0.5, 0.9, {0.9, 0.5, 0.2});
+  r.trials[0].placements = {{300, "shovel", "table", "candy_bin", sim::Vec3(0.03, -0.04, 0)},
+                            {310, "toy_a", "coaster_1", "coaster_1", sim::Vec3(0.002, 0, 0)}};
+  r.trials[0].dips = {{100, true, sim::Vec3(0.01, 0, 0.02), sim::Vec3(0.07, 0.05, 0.036)},
+                      {200, false, sim::Vec3(0.08, -0.01, 0.03), sim::Vec3(0.07, 0.05, 0.036)}};
+  const nlohmann::json j = r.to_json();
+  EXPECT_EQ(j.at("placements").at("on_table"), 1);
+  EXPECT_NEAR(j.at("placements").at("table_mean_distance_mm").get<double>(), 50.0, 1e-9);
+  EXPECT_EQ(j.at("dips").at("missed_outside").at("x"), 1);
+  EXPECT_EQ(j.at("dips").at("missed_outside").at("y"), 0);
+  const DeployReport back = DeployReport::from_json(j);
+  EXPECT_EQ(back.to_json(), j);
+  ASSERT_EQ(back.trials[0].placements.size(), 2u);
+  EXPECT_EQ(back.trials[0].placements[1].support, "coaster_1");
+  EXPECT_NEAR(back.trials[0].placements[0].offset_m.y(), -0.04, 1e-12);
+  ASSERT_EQ(back.trials[0].dips.size(), 2u);
+  EXPECT_FALSE(back.trials[0].dips[1].loaded);
+  EXPECT_NEAR(back.trials[0].dips[1].zone_m.z(), 0.036, 1e-12);
+  const std::string lines = format_runtime_lines({back});
+  EXPECT_NE(lines.find("placements: 2 (on coaster_1 1, table 1); those on the table 50 +- 0 mm"), std::string::npos) << lines;
+  EXPECT_NE(lines.find("scoops: 2 dips into the candy bin in 1 trials, 1 loaded; the empty ones' blade at (80, -10, 30)"),
+            std::string::npos)
+      << lines;
+  nlohmann::json old = j;  // written before placements and dips were recorded: no such lines
+  old.erase("placements");
+  old.erase("dips");
+  for (auto& trial : old.at("trials")) {
+    trial.erase("placements");
+    trial.erase("dips");
+  }
+  const DeployReport old_back = DeployReport::from_json(old);
+  EXPECT_FALSE(old_back.placements_recorded);
+  EXPECT_TRUE(old_back.trials[0].dips.empty());
+  EXPECT_EQ(format_runtime_lines({old_back}).find("placements:"), std::string::npos);
+  EXPECT_EQ(format_runtime_lines({old_back}).find("scoops:"), std::string::npos);
+}
+
 TEST(Report, SignificanceComparesEachReportWithTheFirstOfItsTask) {
   DeployReport act = make("ACT", "add_salt", 0.1, 0.2, {0.1, 0.1}), hist = make("HistACT", "add_salt", 0.8, 0.9, {0.85, 0.8});
   hist.trials.clear();  // no per-trial records: the count comes from SR x trials
