@@ -2,6 +2,8 @@
 #pragma once
 
 #include <filesystem>
+
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -31,8 +33,14 @@ struct ContactSheetOptions {
   std::string camera;     // empty: the episode's first camera
 };
 
+// The plot's trace colours (BGR): TCP x, y, z, the measured gripper width, the commanded width.
+// The plot is the sheet's bottom kTracePlotHeight rows.
+constexpr int kTracePlotHeight = 220;
+inline const cv::Scalar kTraceColors[5] = {{40, 40, 220}, {40, 160, 40}, {220, 80, 40}, {20, 20, 20}, {0, 140, 255}};
+
 // Rows: colour frames, colourised depth (turbo, near = red), and a plot of TCP x/y/z and
-// gripper width over time with the sampled frames marked. Written atomically as PNG.
+// gripper width over time (and the commanded width, for episodes that have it) with the sampled
+// frames marked. Written atomically as PNG.
 void write_contact_sheet(const Episode& episode, const std::filesystem::path& out, const ContactSheetOptions& options);
 
 }  // namespace histpol::store

@@ -6,6 +6,9 @@
 
 #include <chrono>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "formats/store/store_inspect.hpp"
 #include "formats/store/store_validate.hpp"
 #include "libcore/base/error.hpp"
 #include "tests/formats/test_paths.hpp"
@@ -35,17 +38,19 @@ Manifest make_store(const fs::path& dir) {
   return m;
 }
 
-void write_episode(const fs::path& root, const std::string& name, int64_t frames, bool images) {
+// `commanded`: also a gripper command trace, 10 mm below the measured width (as while holding).
+void write_episode(const fs::path& root, const std::string& name, int64_t frames, bool images, bool commanded = false) {
   EpisodeWriter w(root, name, {"750612070851"});
   std::vector<int64_t> ts;
   std::vector<Pose7> poses;
-  std::vector<double> grip;
+  std::vector<double> grip, command;
   for (int64_t i = 0; i < frames; ++i) {
     ts.push_back(1000 + 33 * i);
     Pose7 p;
     p << 0.5, 0.001 * static_cast<double>(i), 0.2, 1, 0, 0, 0;
     poses.push_back(p);
     grip.push_back(0.04);
+    if (commanded) command.push_back(0.03);
     if (images) {
       w.write_color("750612070851", i, cv::Mat(6, 8, CV_8UC3, cv::Scalar(10, 20, 30)));
       w.write_depth("750612070851", i, cv::Mat(6, 8, CV_16UC1, cv::Scalar(800)));
@@ -56,7 +61,18 @@ void write_episode(const fs::path& root, const std::string& name, int64_t frames
   m.task = "t";
   m.robot_start_index = 2;
   m.cameras = {camera()};
-  w.commit(m, ts, poses, grip, {}, {{"750612070851", ts}});
+  w.commit(m, ts, poses, grip, {}, {{"750612070851", ts}}, command);
+}
+
+// Pixels of the contact sheet's plot within 30 levels of `color`: a trace's anti-aliased core row.
+int plot_pixels_of(const fs::path& sheet_png, const cv::Scalar& color) {
+  const cv::Mat sheet = cv::imread(sheet_png.string(), cv::IMREAD_COLOR);
+  EXPECT_GT(sheet.rows, kTracePlotHeight);
+  if (sheet.rows <= kTracePlotHeight) return -1;
+  const cv::Mat plot = sheet.rowRange(sheet.rows - kTracePlotHeight, sheet.rows);
+  cv::Mat near;
+  cv::inRange(plot, color - cv::Scalar(30, 30, 30), color + cv::Scalar(30, 30, 30), near);
+  return cv::countNonZero(near);
 }
 
 }  // namespace
@@ -111,4 +127,21 @@ TEST(Store, ValidateListsEveryViolation) {
   }
   EXPECT_TRUE(missing && orphan);
   EXPECT_THROW(Store::open(dir / "nope"), Error);
+}
+
+TEST(Store, ContactSheetPlotsTheGripperCommandOnlyForEpisodesThatHaveIt) {
+  const fs::path dir = test::scratch_dir("contact_sheet");
+  make_store(dir);
+  write_episode(dir, "commanded", 40, true, true);
+  write_episode(dir, "measured_only", 40, true, false);
+  const Store store = Store::open(dir);
+  const cv::Scalar command_color = kTraceColors[4];
+  ContactSheetOptions options;
+  options.columns = 4;
+  write_contact_sheet(store.episode("commanded"), dir / "commanded.png", options);
+  write_contact_sheet(store.episode("measured_only"), dir / "measured_only.png", options);
+  // The commanded trace is a line across the plot, and the legend names it.
+  EXPECT_GT(plot_pixels_of(dir / "commanded.png", command_color), 4 * 240 / 2);
+  EXPECT_EQ(plot_pixels_of(dir / "measured_only.png", command_color), 0);
+  EXPECT_GT(plot_pixels_of(dir / "measured_only.png", kTraceColors[3]), 4 * 240 / 2);  // the measured width is drawn in both
 }
