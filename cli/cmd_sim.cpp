@@ -20,6 +20,7 @@ namespace {
 struct SimArgs {
   sim::RecordOptions record;
   sim::ViewOptions view;
+  double handle_grasp_spread_mm = 0;
   bool quiet = false;
   bool json = false;
   CLI::App* record_app = nullptr;
@@ -38,6 +39,7 @@ int run_record(SimArgs& a) {
   // across the recording threads cost ~10 % of the CPU (docs/benchmarks.md#simulator). Keep it.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  a.record.handle_grasp_spread_m = a.handle_grasp_spread_mm / 1000.0;
   ProgressBar bar("sim record " + a.record.task, a.record.episodes, "episodes", progress_enabled(a.quiet));
   a.record.on_episode_done = [&bar](int) { bar.add(1); };
   const sim::RecordSummary s = sim::record(a.record);
@@ -91,6 +93,10 @@ void register_sim(CLI::App& root, CommandList& commands) {
   rec->add_option("--threads", a->record.threads, "Episodes recorded in parallel (0: twice the cores)")->check(CLI::Range(0, 256))->capture_default_str();
   rec->add_flag("--depth-noise", a->record.depth_noise, "Add realistic depth artefacts");
   rec->add_flag("--random-decisions", a->record.random_decisions, "Choose uniformly at decision points (a chance baseline)");
+  rec->add_option("--handle-grasp-spread-mm", a->handle_grasp_spread_mm,
+                  "Take handles (the shovel's) up to this far from their middle, uniformly (0: always the middle)")
+      ->check(CLI::Range(0.0, 40.0))
+      ->capture_default_str();
   rec->add_flag("!--no-ground-truth", a->record.ground_truth, "Skip the ground_truth/ folder");
   rec->add_flag("--quiet", a->quiet, "No progress bar");
   rec->add_flag("--json", a->json, "Print the summary as JSON");

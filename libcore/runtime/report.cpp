@@ -59,7 +59,8 @@ nlohmann::json trial_json(const TrialReport& t) {
     const sim::Vec3 mm = 1000.0 * a.offset_tcp_m, base_mm = 1000.0 * a.offset_base_m;
     g.push_back({{"frame", a.frame}, {"object", a.object}, {"object_name", a.object_name},
                  {"offset_tcp_mm", {mm.x(), mm.y(), mm.z()}}, {"offset_base_mm", {base_mm.x(), base_mm.y(), base_mm.z()}},
-                 {"yaw_error_deg", a.yaw_error_deg}, {"grasped", a.grasped}, {"assisted", a.assisted}});
+                 {"yaw_error_deg", a.yaw_error_deg}, {"along_handle_mm", 1000.0 * a.along_handle_m}, {"grasped", a.grasped},
+                 {"assisted", a.assisted}});
   }
   nlohmann::json layout = nlohmann::json::array();
   for (const auto& o : t.objects_at_start)
@@ -111,6 +112,7 @@ TrialReport trial_from(const nlohmann::json& j) {
       a.yaw_error_deg = g.at("yaw_error_deg");
       a.grasped = g.at("grasped");
       a.assisted = g.value("assisted", false);  // absent in reports written before the grasp assist existed
+      a.along_handle_m = g.value("along_handle_mm", 0.0) / 1000.0;  // likewise before it was recorded
       t.grasp_attempts.push_back(a);
     }
   if (j.contains("pours"))  // likewise

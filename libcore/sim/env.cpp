@@ -141,6 +141,7 @@ void SimEnv::observe_closing(double width_before, int held_before, int frame) {
     closing_->offset_tcp_m = world_.grasp_point_in_tcp(i);
     closing_->offset_base_m = world_.robot.tcp.linear() * closing_->offset_tcp_m;
     closing_->yaw_error_deg = o.shape.grasp_any_yaw ? 0.0 : finger_yaw_error_deg(world_.robot.tcp, world_.pose(i));
+    closing_->along_handle_m = world_.grasp_along_handle(i);
   };
   if (grasped >= 0) {
     measure(grasped);

@@ -79,7 +79,10 @@ void Expert::compile(const Skill& sk, const World& w) {
       const ObjectState& o = w.object(sk.object);
       const Pose T = w.pose(sk.object);
       double yaw = o.shape.grasp_any_yaw ? current_yaw : nearest_yaw(yaw_of(T), current_yaw, M_PI);
-      const Pose grasp = make_pose(T * o.shape.grasp_local, top_down(yaw));
+      Vec3 grasp_local = o.shape.grasp_local;
+      if (o.shape.grasp_half_length > 0 && opts_.handle_grasp_spread_m > 0)  // no draw otherwise: demos stay as they were
+        grasp_local.x() += rng_.uniform(-1.0, 1.0) * std::min(opts_.handle_grasp_spread_m, o.shape.grasp_half_length);
+      const Pose grasp = make_pose(T * grasp_local, top_down(yaw));
       const double open = std::min(0.095, o.shape.grasp_width + kOpenMargin);
       move_to(lifted(grasp, kApproachHeight), open, 0.7);
       move_to(grasp, open, 0.6, false);

@@ -25,6 +25,11 @@ struct ExpertOptions {
   double tremor_time_s = 0.5;                //   sigma and time constant), like a haptic device
   double pause_probability = 0.25;           // after each skill
   double max_pause_s = 0.6;
+  // A handle (the shovel's) is taken up to this far from its middle, uniformly, as a teleoperator
+  // takes a bar wherever the hand lands; the later skills carry the object where it was taken.
+  // 0: always the middle. Demonstrations with spread show a policy how to carry an off-centre
+  // grasp (docs/sim.md, "Expert").
+  double handle_grasp_spread_m = 0.0;
 };
 
 class Expert {

@@ -23,6 +23,7 @@ struct GraspAttempt {
   Vec3 offset_tcp_m = Vec3::Zero();  // its grasp point in the TCP frame
   Vec3 offset_base_m = Vec3::Zero(); // the same vector (TCP to grasp point) in base axes: table directions
   double yaw_error_deg = 0;          // fingers against its axis (0 for round grasps)
+  double along_handle_m = 0;         // a handle's: where along it, from its middle (World::grasp_along_handle)
   bool grasped = false;
   bool assisted = false;             // grasped only because of the grasp assist (SimOptions::grasp_assist_m)
 };

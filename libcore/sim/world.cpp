@@ -209,15 +209,22 @@ double World::support_height_at(const Vec3& p, double fit_radius, int i, int* su
   return best;
 }
 
+double World::grasp_along_handle(int i) const {
+  const ObjectState& o = objects_[i];
+  if (o.shape.grasp_half_length <= 0) return 0.0;
+  const Pose T_tcp_obj = robot.tcp.inverse() * pose(i);
+  const Vec3 centre = T_tcp_obj * o.shape.grasp_local;
+  // The handle's axis (local x) in the TCP frame; the TCP origin's foot on it, kept on the segment.
+  const Vec3 axis = T_tcp_obj.linear().col(0);
+  return std::clamp(-centre.dot(axis), -o.shape.grasp_half_length, o.shape.grasp_half_length);
+}
+
 Vec3 World::grasp_point_in_tcp(int i) const {
   const ObjectState& o = objects_[i];
   const Pose T_tcp_obj = robot.tcp.inverse() * pose(i);
   const Vec3 centre = T_tcp_obj * o.shape.grasp_local;
   if (o.shape.grasp_half_length <= 0) return centre;
-  // The handle's axis (local x) in the TCP frame; the TCP origin's foot on it, kept on the segment.
-  const Vec3 axis = T_tcp_obj.linear().col(0);
-  const double along = std::clamp(-centre.dot(axis), -o.shape.grasp_half_length, o.shape.grasp_half_length);
-  return centre + along * axis;
+  return centre + grasp_along_handle(i) * T_tcp_obj.linear().col(0);
 }
 
 std::vector<Event> World::step(const Action& action, const HandCommand* hand_cmd, double dt, int frame) {

@@ -157,6 +157,10 @@ class World {
   // Where the fingers would take `i`, in the TCP frame: its grasp point, or for a handle the point
   // of its grasp segment nearest the TCP. GraspBox bounds this point.
   Vec3 grasp_point_in_tcp(int i) const;
+  // For a handle, where along it (local x, from grasp_local) that point is: the grasp's offset
+  // from the handle's middle, which carries whatever the object does (the shovel's blade). 0 for
+  // objects with one grasp point.
+  double grasp_along_handle(int i) const;
 
   RobotState robot;
   HandState hand;

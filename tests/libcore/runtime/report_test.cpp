@@ -35,6 +35,7 @@ DeployReport make(const std::string& label, const std::string& task, double sr, 
   grasp.frame = 40;
   grasp.offset_tcp_m = sim::Vec3(0.002, 0, 0);
   grasp.grasped = true;
+  grasp.along_handle_m = 0.012;
   t.grasp_attempts = {miss, grasp};
   sim::PourRecord pour;
   pour.frame = 80;
@@ -100,6 +101,7 @@ TEST(Report, JsonRoundTripKeepsEveryField) {
   ASSERT_EQ(back.trials[0].grasp_attempts.size(), 2u);
   EXPECT_NEAR(back.trials[0].grasp_attempts[0].offset_tcp_m.x(), 0.025, 1e-12);
   EXPECT_TRUE(back.trials[0].grasp_attempts[1].grasped);
+  EXPECT_NEAR(back.trials[0].grasp_attempts[1].along_handle_m, 0.012, 1e-12);
   EXPECT_EQ(j.at("grasps").at("first_grasped"), 0);
   EXPECT_EQ(j.at("grasps").at("first_missed_outside").at("x"), 1);
   EXPECT_TRUE(back.grasps_recorded);

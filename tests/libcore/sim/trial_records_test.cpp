@@ -3,6 +3,7 @@
 // coaster, and the summaries over trials.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "libcore/sim/trial_records.hpp"
@@ -87,6 +88,33 @@ TEST(TrialRecords, ADipBesideTheZoneIsEmptyAndMeasuredAtItsLowest) {
   EXPECT_EQ(s.out_x, 0);
   EXPECT_EQ(s.out_z, 0);
   EXPECT_NEAR(s.missed_mean_blade_mm.y(), 1000.0 * d.blade_m.y(), 1e-9);
+}
+
+// With a handle grasp spread the expert takes the shovel off its middle, and carries the blade
+// into the scoop zone all the same: the later skills are planned from where it was taken.
+TEST(TrialRecords, AnExpertTakingTheShovelOffCentreStillLoadsEveryDip) {
+  SimEnv env(without_idle_stop("three_scoop"));
+  ExpertOptions options;
+  options.handle_grasp_spread_m = 0.015;
+  double widest = 0;
+  for (uint64_t seed = 0; seed < 6; ++seed) {
+    env.reset(seed);
+    Expert expert = env.make_expert(options);
+    while (!env.done()) env.step(expert.act(env.world()));
+    const TrialResult r = env.result();
+    EXPECT_TRUE(r.success) << "seed " << seed;
+    ASSERT_FALSE(r.grasp_attempts.empty());
+    const double along = r.grasp_attempts[0].along_handle_m;
+    EXPECT_LT(std::abs(along), 0.015 + 0.005) << "seed " << seed;  // the spread, plus the waypoint noise
+    EXPECT_LT(std::abs(r.grasp_attempts[0].offset_tcp_m.x()), 0.005);  // on the handle, wherever along it
+    widest = std::max(widest, std::abs(along));
+    ASSERT_EQ(r.dips.size(), 3u) << "seed " << seed;
+    for (const DipRecord& d : r.dips) EXPECT_TRUE(d.loaded) << "seed " << seed;
+  }
+  EXPECT_GT(widest, 0.006);  // the grasps did spread
+  const TrialResult middle = run_expert(env, 0);  // without it the expert takes the middle
+  ASSERT_FALSE(middle.grasp_attempts.empty());
+  EXPECT_LT(std::abs(middle.grasp_attempts[0].along_handle_m), 0.004);
 }
 
 TEST(TrialRecords, TheExpertsSwapHardPlacementsLandWhereItPutThem) {
