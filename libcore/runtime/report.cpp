@@ -362,6 +362,58 @@ std::string format_table(const std::vector<DeployReport>& reports) {
   return out;
 }
 
+namespace {
+
+// The execution lines under a report's runtime line; each is empty for reports or tasks without
+// that record (tasks that never pour, reports written before placements, scenes without a bin).
+std::string pours_line(const DeployReport& r) {
+  const sim::PourSummary p = r.pour_summary();
+  if (!r.pours_recorded || p.pours == 0) return "";
+  const sim::Vec3 &m = p.mean_offset_mm, &sd = p.sd_offset_mm;
+  std::string by;
+  for (const auto& [container, n] : p.caught_by) by += (by.empty() ? " (" : ", ") + container + " " + std::to_string(n);
+  if (!by.empty()) by += ")";
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "  pours: %d of %d caught by a container%s, %d trials never poured; spout from the nearest rim's centre "
+                "(%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses %.0f mm beyond the opening on average\n",
+                p.caught, p.pours, by.c_str(), p.trials_without_pour, m.x(), m.y(), m.z(), sd.x(), sd.y(), sd.z(),
+                p.mean_miss_distance_mm);
+  return buf;
+}
+
+std::string placements_line(const DeployReport& r) {
+  const sim::PlacementSummary p = r.placement_summary();
+  if (!r.placements_recorded || p.placements == 0) return "";
+  std::string on;
+  for (const auto& [support, n] : p.landed_on) on += (on.empty() ? "" : ", ") + support + " " + std::to_string(n);
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "  placements: %d (on %s); those on the table %.0f +- %.0f mm from the nearest object standing on it\n",
+                p.placements, on.c_str(), p.table_mean_distance_mm, p.table_sd_distance_mm);
+  return buf;
+}
+
+std::string scoops_line(const DeployReport& r) {
+  const sim::DipSummary d = r.dip_summary();
+  if (!r.placements_recorded || d.dips == 0) return "";
+  char buf[512];
+  std::snprintf(buf, sizeof buf, "  scoops: %d dips into the candy bin in %d trials, %d loaded", d.dips, d.trials_with_dip,
+                d.loaded);
+  std::string line = buf;
+  if (d.loaded < d.dips) {
+    const sim::Vec3 &m = d.missed_mean_blade_mm, &sd = d.missed_sd_blade_mm;
+    std::snprintf(buf, sizeof buf,
+                  "; the empty ones' blade at (%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm in the bin's frame, "
+                  "outside x/y/z %d/%d/%d",
+                  m.x(), m.y(), m.z(), sd.x(), sd.y(), sd.z(), d.out_x, d.out_y, d.out_z);
+    line += buf;
+  }
+  return line + "\n";
+}
+
+}  // namespace
+
 std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
   std::string out;
   for (const DeployReport& r : reports) {
@@ -392,44 +444,7 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
                   first_assisted.c_str(), m.x(), m.y(), m.z(), sd.x(), sd.y(), sd.z(), g.first_out_x, g.first_out_y,
                   g.first_out_z, g.first_out_yaw);
     out += buf;
-    const sim::PourSummary p = r.pour_summary();
-    if (r.pours_recorded && p.pours > 0) {  // tasks that never pour say nothing
-      const sim::Vec3 &pm = p.mean_offset_mm, &psd = p.sd_offset_mm;
-      std::string by;
-      for (const auto& [container, n] : p.caught_by) by += (by.empty() ? " (" : ", ") + container + " " + std::to_string(n);
-      if (!by.empty()) by += ")";
-      std::snprintf(buf, sizeof buf,
-                    "  pours: %d of %d caught by a container%s, %d trials never poured; spout from the nearest rim's centre "
-                    "(%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm, misses %.0f mm beyond the opening on average\n",
-                    p.caught, p.pours, by.c_str(), p.trials_without_pour, pm.x(), pm.y(), pm.z(), psd.x(), psd.y(), psd.z(),
-                    p.mean_miss_distance_mm);
-      out += buf;
-    }
-    if (!r.placements_recorded) continue;
-    const sim::PlacementSummary pl = r.placement_summary();
-    if (pl.placements > 0) {
-      std::string on;
-      for (const auto& [support, n] : pl.landed_on) on += (on.empty() ? "" : ", ") + support + " " + std::to_string(n);
-      std::snprintf(buf, sizeof buf,
-                    "  placements: %d (on %s); those on the table %.0f +- %.0f mm from the nearest object standing on it\n",
-                    pl.placements, on.c_str(), pl.table_mean_distance_mm, pl.table_sd_distance_mm);
-      out += buf;
-    }
-    const sim::DipSummary d = r.dip_summary();
-    if (d.dips > 0) {  // tasks without a candy bin say nothing
-      std::snprintf(buf, sizeof buf, "  scoops: %d dips into the candy bin in %d trials, %d loaded", d.dips, d.trials_with_dip,
-                    d.loaded);
-      out += buf;
-      const sim::Vec3 &dm = d.missed_mean_blade_mm, &dsd = d.missed_sd_blade_mm;
-      if (d.loaded < d.dips) {
-        std::snprintf(buf, sizeof buf,
-                      "; the empty ones' blade at (%.0f, %.0f, %.0f) +- (%.0f, %.0f, %.0f) mm in the bin's frame, "
-                      "outside x/y/z %d/%d/%d",
-                      dm.x(), dm.y(), dm.z(), dsd.x(), dsd.y(), dsd.z(), d.out_x, d.out_y, d.out_z);
-        out += buf;
-      }
-      out += "\n";
-    }
+    out += pours_line(r) + placements_line(r) + scoops_line(r);
   }
   return out;
 }

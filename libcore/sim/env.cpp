@@ -219,8 +219,8 @@ void SimEnv::finish(int frame, bool timed_out) {
 }
 
 TrialResult SimEnv::result() const {
-  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_, placements_, dips_.dips(), timed_out_,
-          objects_at_start_};
+  return {task_->num_decisions(), task_->decisions(), task_->success(world_), grasp_attempts_, pours_,
+          placements_, dips_.dips(), timed_out_, objects_at_start_};
 }
 
 CameraModel SimEnv::wrist_camera_now() const {
