@@ -1,3 +1,4 @@
+// Placements and scoop dips from the world after each robot step (trial_records.hpp).
 #include "libcore/sim/trial_records.hpp"
 
 #include <cmath>
