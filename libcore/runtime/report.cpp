@@ -90,6 +90,10 @@ nlohmann::json trial_json(const TrialReport& t) {
 }
 
 TrialReport trial_from(const nlohmann::json& j) {
+  const auto vec3_m = [](const nlohmann::json& mm) -> sim::Vec3 {  // a value, not an Eigen expression
+    const auto v = mm.get<std::array<double, 3>>();
+    return sim::Vec3(v[0], v[1], v[2]) / 1000.0;
+  };
   TrialReport t;
   t.seed = j.at("seed");
   t.success = j.at("success");
@@ -103,12 +107,9 @@ TrialReport trial_from(const nlohmann::json& j) {
       a.frame = g.at("frame");
       a.object = g.at("object");
       a.object_name = g.at("object_name");
-      const auto mm = g.at("offset_tcp_mm").get<std::array<double, 3>>();
-      a.offset_tcp_m = sim::Vec3(mm[0], mm[1], mm[2]) / 1000.0;
-      if (g.contains("offset_base_mm")) {  // absent in reports written before it existed
-        const auto b = g.at("offset_base_mm").get<std::array<double, 3>>();
-        a.offset_base_m = sim::Vec3(b[0], b[1], b[2]) / 1000.0;
-      }
+      a.offset_tcp_m = vec3_m(g.at("offset_tcp_mm"));
+      if (g.contains("offset_base_mm"))  // absent in reports written before it existed
+        a.offset_base_m = vec3_m(g.at("offset_base_mm"));
       a.yaw_error_deg = g.at("yaw_error_deg");
       a.grasped = g.at("grasped");
       a.assisted = g.value("assisted", false);  // absent in reports written before the grasp assist existed
@@ -122,15 +123,10 @@ TrialReport trial_from(const nlohmann::json& j) {
       p.tool = q.at("tool");
       p.caught = q.at("caught");
       p.container = q.at("container");
-      const auto mm = q.at("offset_mm").get<std::array<double, 3>>();
-      p.offset_m = sim::Vec3(mm[0], mm[1], mm[2]) / 1000.0;
+      p.offset_m = vec3_m(q.at("offset_mm"));
       p.opening_radius_m = q.at("opening_radius_mm").get<double>() / 1000.0;
       t.pours.push_back(p);
     }
-  const auto vec3_m = [](const nlohmann::json& mm) -> sim::Vec3 {  // a value, not an Eigen expression
-    const auto v = mm.get<std::array<double, 3>>();
-    return sim::Vec3(v[0], v[1], v[2]) / 1000.0;
-  };
   if (j.contains("placements"))  // likewise
     for (const auto& q : j.at("placements"))
       t.placements.push_back({q.at("frame").get<int>(), q.at("object").get<std::string>(), q.at("support").get<std::string>(),
