@@ -21,6 +21,7 @@ struct SimArgs {
   sim::RecordOptions record;
   sim::ViewOptions view;
   double handle_grasp_spread_mm = 0;
+  double approach_offset_mm = 0;
   bool quiet = false;
   bool json = false;
   CLI::App* record_app = nullptr;
@@ -40,6 +41,7 @@ int run_record(SimArgs& a) {
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
   a.record.handle_grasp_spread_m = a.handle_grasp_spread_mm / 1000.0;
+  a.record.approach_offset_m = a.approach_offset_mm / 1000.0;
   ProgressBar bar("sim record " + a.record.task, a.record.episodes, "episodes", progress_enabled(a.quiet));
   a.record.on_episode_done = [&bar](int) { bar.add(1); };
   const sim::RecordSummary s = sim::record(a.record);
@@ -96,6 +98,10 @@ void register_sim(CLI::App& root, CommandList& commands) {
   rec->add_option("--handle-grasp-spread-mm", a->handle_grasp_spread_mm,
                   "Take handles (the shovel's) up to this far from their middle, uniformly (0: always the middle)")
       ->check(CLI::Range(0.0, 40.0))
+      ->capture_default_str();
+  rec->add_option("--approach-offset-mm", a->approach_offset_mm,
+                  "Approach each pick from up to this far beside the object and correct on the way down (0: straight down)")
+      ->check(CLI::Range(0.0, 60.0))
       ->capture_default_str();
   rec->add_flag("!--no-ground-truth", a->record.ground_truth, "Skip the ground_truth/ folder");
   rec->add_flag("--quiet", a->quiet, "No progress bar");

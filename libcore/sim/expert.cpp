@@ -84,7 +84,13 @@ void Expert::compile(const Skill& sk, const World& w) {
         grasp_local.x() += rng_.uniform(-1.0, 1.0) * std::min(opts_.handle_grasp_spread_m, o.shape.grasp_half_length);
       const Pose grasp = make_pose(T * grasp_local, top_down(yaw));
       const double open = std::min(0.095, o.shape.grasp_width + kOpenMargin);
-      move_to(lifted(grasp, kApproachHeight), open, 0.7);
+      Pose approach = lifted(grasp, kApproachHeight);
+      if (opts_.approach_offset_m > 0) {  // no draw otherwise: demos stay as they were
+        const double r = opts_.approach_offset_m * std::sqrt(rng_.uniform(0.0, 1.0));
+        const double angle = rng_.uniform(0.0, 2 * M_PI);
+        approach.translation() += Vec3(r * std::cos(angle), r * std::sin(angle), 0);
+      }
+      move_to(approach, open, 0.7);
       move_to(grasp, open, 0.6, false);
       set_width(std::max(0.0, o.shape.grasp_width - 0.01), 0.4);
       wait(0.1);

@@ -2,6 +2,9 @@
 // and the visual ambiguity is exactly as the paper describes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <vector>
+
 #include "libcore/base/error.hpp"
 #include "libcore/sim/env.hpp"
 #include "libcore/sim/evaluate.hpp"
@@ -200,6 +203,60 @@ TEST(Tasks, ExpertSpeedVariesFromEpisodeToEpisode) {
   EXPECT_GT(hi - lo, 0.2);
 }
 
+
+// How far beside its first grasp the expert's TCP was when it last stood at approach height
+// (9+ cm above the grasp) on the way down, and whether every grasp of the episode took its toy.
+struct FirstApproach {
+  double beside_m = 0;
+  bool all_grasped = false;
+  bool success = false;
+};
+
+FirstApproach first_approach_on_swap_hard(uint64_t seed, double approach_offset_m) {
+  SimOptions o;
+  o.task = "swap_hard";
+  SimEnv env(o);
+  env.reset(seed);
+  ExpertOptions eo;
+  eo.approach_offset_m = approach_offset_m;
+  Expert expert = env.make_expert(eo);
+  std::vector<Vec3> tcp_at_frame;  // after frame k's step
+  while (!env.done()) {
+    env.step(expert.act(env.world()));
+    tcp_at_frame.push_back(env.world().robot.tcp.translation());
+  }
+  const TrialResult r = env.result();
+  FirstApproach a;
+  a.success = r.success;
+  a.all_grasped = !r.grasp_attempts.empty();
+  for (const GraspAttempt& g : r.grasp_attempts) a.all_grasped = a.all_grasped && g.grasped;
+  if (r.grasp_attempts.empty()) return a;
+  const int g = std::min<int>(r.grasp_attempts[0].frame, static_cast<int>(tcp_at_frame.size()) - 1);
+  const Vec3 grasp = tcp_at_frame[g];
+  for (int k = g; k >= 0; --k)
+    if (tcp_at_frame[k].z() >= grasp.z() + 0.09) {
+      a.beside_m = (tcp_at_frame[k] - grasp).head<2>().norm();
+      break;
+    }
+  return a;
+}
+
+// With an approach offset the expert comes down on each toy from beside it, and still takes
+// every toy and finishes the swap; without it it comes straight down.
+TEST(Tasks, AnExpertApproachingFromBesideTheToyCorrectsOnTheWayDown) {
+  double widest = 0;
+  for (uint64_t seed = 0; seed < 5; ++seed) {
+    const FirstApproach a = first_approach_on_swap_hard(seed, 0.03);
+    EXPECT_TRUE(a.success) << "seed " << seed;
+    EXPECT_TRUE(a.all_grasped) << "seed " << seed;
+    EXPECT_LT(a.beside_m, 0.03 + 0.006) << "seed " << seed;  // the offset, plus waypoint noise and drift
+    widest = std::max(widest, a.beside_m);
+    const FirstApproach straight = first_approach_on_swap_hard(seed, 0.0);
+    EXPECT_TRUE(straight.success) << "seed " << seed;
+    EXPECT_LT(straight.beside_m, 0.006) << "seed " << seed;
+  }
+  EXPECT_GT(widest, 0.012);  // the approaches did come from beside the toys
+}
 TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
 
 }  // namespace
