@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -60,6 +61,11 @@ struct Bundle {
 };
 
 struct ExportOptions {
+  ExportOptions() = default;
+  // The usual call: a run's finished weights into a bundle, every other option at its default.
+  ExportOptions(std::filesystem::path run_dir, std::filesystem::path out_dir)
+      : run(std::move(run_dir)), out(std::move(out_dir)) {}
+
   std::filesystem::path run;
   std::filesystem::path out;
   std::filesystem::path weights;           // empty: RUN/model.safetensors (the finished run's)
