@@ -81,6 +81,20 @@ TEST(Record, SameSeedGivesByteIdenticalRecordings) {
   for (const fs::path& p : {a, b, oc.out}) fs::remove_all(p);
 }
 
+// `approach_offset_m` reaches the recording's expert (the episode changes) and the expert still
+// does the task with it.
+TEST(Record, TheApproachOffsetReachesTheExpertWhichStillSucceeds) {
+  RecordOptions straight = small("swap_easy", temp_dir("approach_0"), 1);
+  RecordOptions offset = small("swap_easy", temp_dir("approach_40"), 1);
+  offset.approach_offset_m = 0.04;
+  for (RecordOptions* o : {&straight, &offset}) o->width = 160, o->height = 120, o->ground_truth = false;
+  const RecordSummary a = record(straight), b = record(offset);
+  EXPECT_DOUBLE_EQ(a.metrics.sr, 1.0);
+  EXPECT_DOUBLE_EQ(b.metrics.sr, 1.0);
+  EXPECT_NE(hash_tree(straight.out), hash_tree(offset.out));
+  for (const fs::path& p : {straight.out, offset.out}) fs::remove_all(p);
+}
+
 TEST(Record, WritesTheRiseLayoutThatIngestAndValidateAccept) {
   const fs::path out = temp_dir("ingest");
   RecordOptions o = small("one_move", out / "one_move");
