@@ -32,9 +32,10 @@ struct ExpertOptions {
   double handle_grasp_spread_m = 0.0;
   // A pick's approach point, above the object, is put up to this far beside it (horizontally,
   // uniform over the disc), and the descent corrects the offset on the way down: the corrective
-  // motion a teleoperator makes after a rough approach, and what a learned policy needs to see
-  // to bring a reach that is off by a few centimetres onto the object (DART-style noise
-  // injection, Laskey et al. 2017). 0: straight down from above the grasp point, no draw.
+  // motion a teleoperator makes after a rough approach, which a learned policy whose reach is a
+  // few centimetres off would need to have seen to recover (DART-style noise injection, Laskey
+  // et al. 2017; its effect here: docs/results.md). 0: straight down from above the grasp point,
+  // no draw.
   double approach_offset_m = 0.0;
 };
 
