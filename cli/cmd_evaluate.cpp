@@ -19,6 +19,16 @@ void print_row(const char* name, const trainers::ActionError& e) {
   std::printf("  %-22s %8.1f mm %8.2f deg %8.1f mm %10.4f\n", name, e.xyz_m * 1e3, e.rotation_deg, e.gripper_m * 1e3, e.l1_normalised);
 }
 
+void print_grasp_row(const char* name, const trainers::GraspTargetError& e) {
+  if (e.predictions == 0) {
+    std::printf("    %-30s %5d\n", name, 0);
+    return;
+  }
+  std::printf("    %-30s %5lld   (%+4.0f, %+4.0f, %+4.0f) +- (%3.0f, %3.0f, %3.0f)   %6.1f mm   %4.0f %%\n", name,
+              static_cast<long long>(e.predictions), e.bias_m[0] * 1e3, e.bias_m[1] * 1e3, e.bias_m[2] * 1e3, e.sd_m[0] * 1e3,
+              e.sd_m[1] * 1e3, e.sd_m[2] * 1e3, e.median_horizontal_m * 1e3, e.within_15mm * 100);
+}
+
 int run_evaluate(EvaluateArgs& a) {
   a.options.progress = progress_enabled(a.quiet);
   const trainers::EvaluateResult r = trainers::evaluate_offline(a.options);
@@ -35,6 +45,16 @@ int run_evaluate(EvaluateArgs& a) {
   std::printf("  median chunk position error %.1f mm; by chunk step (mm):", r.median_xyz_m * 1e3);
   for (size_t k = 0; k < r.xyz_m_by_step.size(); k += 5) std::printf(" [%zu] %.1f", k, r.xyz_m_by_step[k] * 1e3);
   std::printf(" [%zu] %.1f\n", r.xyz_m_by_step.size() - 1, r.xyz_m_by_step.back() * 1e3);
+  const auto& g = r.grasp_targets;
+  if (g.closings > 0) {
+    std::printf("  grasp targets: %lld demonstrated closings in %lld episodes, each predicted 2..%zu frames ahead; base axes:\n",
+                static_cast<long long>(g.closings), static_cast<long long>(g.episodes), r.xyz_m_by_step.size() - 1);
+    std::printf("    %-30s %5s   %-36s %9s   %s\n", "", "n", "bias (x, y, z) +- sd (mm)", "median xy", "xy <= 15 mm");
+    print_grasp_row("at the closing's step", g.same_step);
+    print_grasp_row("where the prediction closes", g.predicted_close);
+    print_grasp_row("first closing, at its step", g.first_same_step);
+    print_grasp_row("first closing, where it closes", g.first_predicted_close);
+  }
   if (!r.denoising.empty()) {
     std::printf("  denoising probe, one-step x0 position error (mm) at timestep t, own / another sample's condition:\n");
     for (const auto& l : r.denoising)

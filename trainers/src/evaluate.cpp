@@ -84,7 +84,8 @@ nlohmann::json EvaluateResult::to_json() const {
           {"episode_start", error_json(episode_start)},
           {"xyz_m_by_step", xyz_m_by_step},
           {"median_xyz_m", median_xyz_m},
-          {"denoising", DenoisingProbe::to_json(denoising)}};
+          {"denoising", DenoisingProbe::to_json(denoising)},
+          {"grasp_targets", grasp_targets.to_json()}};
 }
 
 EvaluateResult evaluate_offline(const EvaluateOptions& o) {
@@ -113,6 +114,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   ErrorSum all, first, start;
   std::vector<ErrorSum> by_step(static_cast<size_t>(H));
   std::vector<double> sample_means;
+  GraspTargets grasp_targets(H);
   // Each episode's first sample: the first robot frame (samples start at frame 1 at the earliest).
   std::map<std::string, int64_t> start_frame;
   for (const auto& e : ds.config().at("episodes"))
@@ -146,12 +148,17 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
       seen[samples[s].episode] = true;
       const bool is_start = samples[s].frame == start_frame.at(samples[s].episode);
       double chunk_xyz = 0;
+      std::vector<double> pred_chunk(static_cast<size_t>(H) * 10), target_chunk(static_cast<size_t>(H) * 10);
       for (int k = 0; k < H; ++k) {
         double p[10], t[10];
         for (int c = 0; c < 10; ++c) {
           p[c] = pred.data<float>()[(s * H + k) * 10 + c];
           t[c] = samples[s].actions[static_cast<size_t>(k) * 10 + c];
         }
+        std::copy(p, p + 10, pred_chunk.begin() + k * 10);
+        std::copy(t, t + 10, target_chunk.begin() + k * 10);
+        bundle.normalization.denormalize_action(pred_chunk.data() + k * 10);
+        bundle.normalization.denormalize_action(target_chunk.data() + k * 10);
         const double before = by_step[k].xyz;
         by_step[k].add(p, t, bundle.normalization);
         chunk_xyz += by_step[k].xyz - before;
@@ -160,6 +167,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
         if (is_start) start.add(p, t, bundle.normalization);
       }
       sample_means.push_back(chunk_xyz / H);
+      grasp_targets.add(samples[s].episode, samples[s].frame, pred_chunk.data(), target_chunk.data());
     }
     bar.add(static_cast<int64_t>(samples.size()));
     samples.clear();
@@ -173,6 +181,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   std::nth_element(sample_means.begin(), sample_means.begin() + sample_means.size() / 2, sample_means.end());
   r.median_xyz_m = sample_means[sample_means.size() / 2];
   if (probe) r.denoising = probe->levels();
+  r.grasp_targets = grasp_targets.summary();
   return r;
 }
 

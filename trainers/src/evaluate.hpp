@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "trainers/src/denoising_probe.hpp"
+#include "trainers/src/grasp_targets.hpp"
 
 namespace histpol::trainers {
 
@@ -51,6 +52,7 @@ struct EvaluateResult {
   std::vector<double> xyz_m_by_step;   // [horizon]: mean position error at chunk step k
   double median_xyz_m = 0;             // median over samples of the chunk-mean position error
   std::vector<DenoiseLevel> denoising; // with EvaluateOptions::denoise
+  GraspTargetSummary grasp_targets;    // the demonstrated closings, predicted 2..H-1 frames ahead
 
   nlohmann::json to_json() const;
 };
