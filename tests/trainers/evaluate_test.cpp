@@ -78,6 +78,40 @@ TEST(Evaluate, NormalisedErrorIsThePolicysL1LossAndMetresMatchByHand) {
   EXPECT_NEAR(j.at("all").at("xyz_m").get<double>(), r.all.xyz_m, 1e-12);
 }
 
+TEST(Evaluate, GraspTargetsAreThoseOfThePredictionsInPhysicalUnits) {
+  // The training split's episodes close the gripper; the evaluator's grasp targets must be what
+  // GraspTargets makes of each sample's de-normalised predicted and demonstrated chunks.
+  EvaluateOptions o = options();
+  o.split = "train";
+  const EvaluateResult r = evaluate_offline(o);
+  const dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
+  const policy::Bundle b = policy::load_bundle(bundle());
+  ag::NoGradGuard no_grad;
+  dataset::AugmentOptions none;
+  none.random_drop = false;
+  std::mt19937_64 rng(0);
+  const int H = ds.horizon();
+  GraspTargets by_hand(H);
+  for (int64_t i = 0; i < ds.size(dataset::Split::kTrain); ++i) {
+    const dataset::Sample s = ds.sample(dataset::Split::kTrain, i, rng, none);
+    const ag::Tensor pred = b.model->predict(policy::collate({s}, b.config, true), 0);
+    std::vector<double> p(static_cast<size_t>(H) * 10), t(p.size());
+    for (size_t c = 0; c < p.size(); ++c) p[c] = pred.data<float>()[c], t[c] = s.actions[c];
+    for (int k = 0; k < H; ++k) b.normalization.denormalize_action(p.data() + k * 10), b.normalization.denormalize_action(t.data() + k * 10);
+    by_hand.add(s.episode, s.frame, p.data(), t.data());
+  }
+  const GraspTargetSummary want = by_hand.summary();
+  EXPECT_GT(want.closings, 0);
+  EXPECT_EQ(r.grasp_targets.closings, want.closings);
+  EXPECT_EQ(r.grasp_targets.same_step.predictions, want.same_step.predictions);
+  EXPECT_EQ(r.grasp_targets.predicted_close.predictions, want.predicted_close.predictions);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_NEAR(r.grasp_targets.same_step.bias_m[a], want.same_step.bias_m[a], 1e-6);
+    EXPECT_NEAR(r.grasp_targets.first_same_step.sd_m[a], want.first_same_step.sd_m[a], 1e-6);
+  }
+  EXPECT_EQ(r.to_json().at("grasp_targets").at("closings"), want.closings);
+}
+
 TEST(Evaluate, SubsamplingAndTheTrainingSplit) {
   EvaluateOptions o = options();
   o.split = "train";
