@@ -129,6 +129,8 @@ void register_deploy(CLI::App& root, CommandList& commands) {
                   "Diagnostic, not the benchmark: a closing also takes an object up to this far outside the grasp box, "
                   "centred, so later decisions are scored apart from grasp precision (table rows say so)")
       ->check(CLI::Range(0.0, 100.0))->capture_default_str();
+  app->add_flag("--depth-noise", o.depth_noise,
+               "Add the depth artefacts of sim record --depth-noise (deploy under the sensing the demonstrations had)");
   app->add_option("--compare", a->compare, "Print these reports side by side (Table I layout) and exit")->expected(1, -1);
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the report as JSON");

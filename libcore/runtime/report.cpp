@@ -230,7 +230,7 @@ nlohmann::json DeployReport::to_json() const {
           {"task", task}, {"tracking", tracking}, {"track_step", track_step}, {"latency_frames", latency_frames},
           {"lag_fill", lag_fill}, {"act_latent", act_latent},
           {"inference_every", inference_every}, {"ensemble", ensemble}, {"preload", preload}, {"seed", seed},
-          {"max_episode_s", max_episode_s}, {"grasp_assist_m", grasp_assist_m}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
+          {"max_episode_s", max_episode_s}, {"grasp_assist_m", grasp_assist_m}, {"depth_noise", depth_noise}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
           {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"grasps", grasps_json(grasps())},
@@ -261,6 +261,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.seed = j.at("seed");
     r.max_episode_s = j.value("max_episode_s", 0.0);  // absent in reports written before it existed
     r.grasp_assist_m = j.value("grasp_assist_m", 0.0);  // likewise
+    r.depth_noise = j.value("depth_noise", false);      // likewise
     r.metrics = metrics_from(j.at("metrics"));
     r.policy_hz = j.at("policy_hz");
     r.tracker_hz = j.at("tracker_hz");

@@ -298,6 +298,34 @@ TEST(Deploy, RecordWritesEveryRolloutAsAValidStoreEpisode) {
   fs::remove_all(store_dir);
 }
 
+// --depth-noise gives the rollouts the artefacts of `sim record --depth-noise`: holes and noise in
+// the depth the tracker reads, the same on every run of a seed, and the report says so.
+TEST(Deploy, DepthNoiseReachesTheCameraAndIsReported) {
+  const auto first_depth = [](bool noise, const std::string& name) {
+    const fs::path store_dir = temp_dir(name);
+    ProbePolicy probe(probe_spec("add_salt"));
+    DeployOptions o = quick("add_salt", 1);
+    o.max_episode_s = 0.5;
+    o.record = store_dir;
+    o.seed = 91;
+    o.depth_noise = noise;
+    const DeployReport r = run_deploy(o, probe);
+    EXPECT_EQ(r.depth_noise, noise);
+    EXPECT_EQ(DeployReport::from_json(r.to_json()).depth_noise, noise);
+    const store::Episode ep = store::Store::open(store_dir).episode("rollout_91");
+    cv::Mat depth = ep.depth(ep.meta().cameras[0].serial, 0).clone();
+    fs::remove_all(store_dir);
+    return depth;
+  };
+  const cv::Mat clean = first_depth(false, "depth_clean"), noisy = first_depth(true, "depth_noisy"),
+                again = first_depth(true, "depth_noisy_again");
+  const int holes_clean = clean.rows * clean.cols - cv::countNonZero(clean);
+  const int holes_noisy = noisy.rows * noisy.cols - cv::countNonZero(noisy);
+  EXPECT_GT(holes_noisy, holes_clean + 50) << "edges and dark surfaces lose their depth";
+  EXPECT_GT(cv::countNonZero(clean != noisy), clean.rows * clean.cols / 4) << "axial noise changes most pixels";
+  EXPECT_EQ(cv::countNonZero(noisy != again), 0) << "seeded per trial and frame, as recordings are";
+}
+
 // A policy reading a wrist camera gets the simulator's wrist view in every query; one naming
 // another wrist camera is refused before any trial runs.
 TEST(Deploy, AWristCameraPolicyGetsTheWristViewAndAnUnknownOneIsRefused) {
