@@ -54,6 +54,8 @@ int run_evaluate(EvaluateArgs& a) {
     print_grasp_row("where the prediction closes", g.predicted_close);
     print_grasp_row("first closing, at its step", g.first_same_step);
     print_grasp_row("first closing, where it closes", g.first_predicted_close);
+    print_grasp_row("first closing, from the start", g.from_start);
+    print_grasp_row("  ... where the start closes", g.from_start_predicted_close);
   }
   if (!r.denoising.empty()) {
     std::printf("  denoising probe, one-step x0 position error (mm) at timestep t, own / another sample's condition:\n");

@@ -130,6 +130,9 @@ class TrackDataset {
   // (unless augment.fixed_drop says so).
   Sample sample(Split split, int64_t index, std::mt19937_64& rng, const AugmentOptions& augment = {}) const;
   Sample sample_at(const std::string& episode, int64_t frame, int drop) const;
+  // How many frames after its episode's first sample the sample `index` of `split` lies (0: the
+  // first, whose chunk holds the whole reach from the ready pose).
+  int64_t frames_after_start(Split split, int64_t index) const;
 
  private:
   struct Episode;

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <random>
 
 #include "libcore/base/atomic_file.hpp"
@@ -92,22 +93,27 @@ TEST(Evaluate, GraspTargetsAreThoseOfThePredictionsInPhysicalUnits) {
   std::mt19937_64 rng(0);
   const int H = ds.horizon();
   GraspTargets by_hand(H);
+  std::map<std::string, int64_t> start_frame;  // each episode's first sample
+  for (const auto& e : ds.config().at("episodes"))
+    start_frame[e.at("name").get<std::string>()] = std::max<int64_t>(1, e.at("robot_start_index").get<int64_t>());
   for (int64_t i = 0; i < ds.size(dataset::Split::kTrain); ++i) {
     const dataset::Sample s = ds.sample(dataset::Split::kTrain, i, rng, none);
     const ag::Tensor pred = b.model->predict(policy::collate({s}, b.config, true), 0);
     std::vector<double> p(static_cast<size_t>(H) * 10), t(p.size());
     for (size_t c = 0; c < p.size(); ++c) p[c] = pred.data<float>()[c], t[c] = s.actions[c];
     for (int k = 0; k < H; ++k) b.normalization.denormalize_action(p.data() + k * 10), b.normalization.denormalize_action(t.data() + k * 10);
-    by_hand.add(s.episode, s.frame, p.data(), t.data());
+    by_hand.add(s.episode, s.frame, s.frame == start_frame.at(s.episode), p.data(), t.data());
   }
   const GraspTargetSummary want = by_hand.summary();
   EXPECT_GT(want.closings, 0);
+  EXPECT_EQ(r.grasp_targets.from_start.predictions, want.from_start.predictions);
   EXPECT_EQ(r.grasp_targets.closings, want.closings);
   EXPECT_EQ(r.grasp_targets.same_step.predictions, want.same_step.predictions);
   EXPECT_EQ(r.grasp_targets.predicted_close.predictions, want.predicted_close.predictions);
   for (int a = 0; a < 3; ++a) {
     EXPECT_NEAR(r.grasp_targets.same_step.bias_m[a], want.same_step.bias_m[a], 1e-6);
     EXPECT_NEAR(r.grasp_targets.first_same_step.sd_m[a], want.first_same_step.sd_m[a], 1e-6);
+    EXPECT_NEAR(r.grasp_targets.from_start.bias_m[a], want.from_start.bias_m[a], 1e-6);
   }
   EXPECT_EQ(r.to_json().at("grasp_targets").at("closings"), want.closings);
 }

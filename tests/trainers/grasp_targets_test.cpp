@@ -45,7 +45,7 @@ TEST(GraspTargets, EachClosingIsScoredFromEveryLeadAndTheFirstApart) {
     // The first grasp is predicted 20 mm off along x and 4 mm low; the second on target.
     for (int k = 0; k < kH; ++k)
       if (t + k < 55) pred[k * 10 + 0] += 0.02, pred[k * 10 + 2] -= 0.004;
-    targets.add("ep", t, pred.data(), chunk_at(demo, t).data());
+    targets.add("ep", t, t == 0, pred.data(), chunk_at(demo, t).data());
   }
   const GraspTargetSummary s = targets.summary();
   EXPECT_EQ(s.closings, 2);
@@ -65,6 +65,7 @@ TEST(GraspTargets, EachClosingIsScoredFromEveryLeadAndTheFirstApart) {
   // chunks whose last step is the closing's first (lead 19) end before the width is 5 mm down.
   EXPECT_EQ(s.predicted_close.predictions, s.same_step.predictions - 2);
   EXPECT_NEAR(s.first_predicted_close.bias_m[0], 0.02, 1e-12);
+  EXPECT_EQ(s.from_start.predictions, 0) << "the start's chunk ends before the first closing";
   const auto j = s.to_json();
   EXPECT_EQ(j.at("closings"), 2);
   EXPECT_NEAR(j.at("first_same_step").at("bias_m")[0].get<double>(), 0.02, 1e-12);
@@ -81,7 +82,7 @@ TEST(GraspTargets, WherePredictionCloseIgnoresALateClosingButSameStepDoesNot) {
     const int late = std::max(0, k - 3);
     for (int d = 0; d < 10; ++d) pred[k * 10 + d] = target[late * 10 + d];
   }
-  targets.add("ep", t, pred.data(), target.data());
+  targets.add("ep", t, false, pred.data(), target.data());
   const GraspTargetSummary s = targets.summary();
   ASSERT_EQ(s.same_step.predictions, 1);
   EXPECT_NEAR(s.same_step.bias_m[0], -0.02, 1e-12);
@@ -95,7 +96,7 @@ TEST(GraspTargets, AChunkThatNeverClosesCountsOnlyAtTheStep) {
   GraspTargets targets(kH);
   std::vector<double> target = chunk_at(demo, 20), pred = target;
   for (int k = 0; k < kH; ++k) pred[k * 10 + 9] = 0.05;  // stays open
-  targets.add("ep", 20, pred.data(), target.data());
+  targets.add("ep", 20, false, pred.data(), target.data());
   const GraspTargetSummary s = targets.summary();
   EXPECT_EQ(s.same_step.predictions, 1);
   EXPECT_EQ(s.predicted_close.predictions, 0);
@@ -106,11 +107,31 @@ TEST(GraspTargets, NoClosingIsFoundMidClosingOnOpeningOrAtLeadsZeroAndOne) {
   const std::vector<double> demo = episode_actions(60, {30});
   GraspTargets targets(kH);
   // Frames 29..31 see the closing at chunk steps 1, 0 and mid-way (the width already falling).
-  for (int t : {29, 30, 31, 32, 36, 40}) targets.add("ep", t, chunk_at(demo, t).data(), chunk_at(demo, t).data());
+  for (int t : {29, 30, 31, 32, 36, 40}) targets.add("ep", t, false, chunk_at(demo, t).data(), chunk_at(demo, t).data());
   EXPECT_EQ(targets.summary().closings, 0);
   EXPECT_EQ(targets.summary().same_step.predictions, 0);
   // An empty summary is all zeros, not NaN.
   EXPECT_EQ(targets.summary().same_step.median_horizontal_m, 0.0);
+}
+
+TEST(GraspTargets, TheStartRowIsTheFirstSamplesPredictionOfTheFirstClosing) {
+  const std::vector<double> demo = episode_actions(80, {12, 50});
+  GraspTargets targets(kH);
+  for (int t = 1; t < 80; ++t) {
+    std::vector<double> pred = chunk_at(demo, t);
+    if (t == 1)  // the reach from the ready pose aims 25 mm beside the object along y
+      for (int k = 0; k < kH; ++k) pred[k * 10 + 1] += 0.025;
+    targets.add("ep", t, t == 1, pred.data(), chunk_at(demo, t).data());
+  }
+  const GraspTargetSummary s = targets.summary();
+  ASSERT_EQ(s.from_start.predictions, 1);
+  EXPECT_NEAR(s.from_start.bias_m[1], 0.025, 1e-12);
+  EXPECT_NEAR(s.from_start.within_15mm, 0.0, 1e-12);
+  ASSERT_EQ(s.from_start_predicted_close.predictions, 1);
+  EXPECT_NEAR(s.from_start_predicted_close.bias_m[1], 0.025, 1e-12);
+  // Later samples of the same closing are on target.
+  EXPECT_EQ(s.first_same_step.predictions, 12 - 1 - 1);  // leads 2..10 from frames 2..10, and the start's 11
+  EXPECT_NEAR(s.first_same_step.bias_m[1], 0.025 / 10, 1e-12);
 }
 
 TEST(GraspTargets, FingersPreShapedDuringAReachAreNoClosing) {
@@ -120,7 +141,7 @@ TEST(GraspTargets, FingersPreShapedDuringAReachAreNoClosing) {
   for (int f = 0; f < 10; ++f) demo[f * 10 + 9] = 0.08 - 0.003 * f;
   for (int f = 10; f < 40; ++f) demo[f * 10 + 9] = 0.05;
   GraspTargets targets(kH);
-  for (int t = 0; t < 60; ++t) targets.add("ep", t, chunk_at(demo, t).data(), chunk_at(demo, t).data());
+  for (int t = 0; t < 60; ++t) targets.add("ep", t, false, chunk_at(demo, t).data(), chunk_at(demo, t).data());
   const GraspTargetSummary s = targets.summary();
   EXPECT_EQ(s.closings, 1);
   EXPECT_EQ(s.same_step.predictions, kH - 2);

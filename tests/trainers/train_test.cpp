@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 
 #include "libcore/base/atomic_file.hpp"
@@ -47,6 +48,45 @@ TEST(Train, SmallPolicyOverfitsAFewEpisodes) {
   const auto config = nlohmann::json::parse(read_file(o.out / "config.json"));
   EXPECT_EQ(config["policy"]["d_model"], 16);
   EXPECT_EQ(config["train"]["steps"], 400);
+}
+
+// start_fraction draws that share of a batch from each episode's first start_frames samples, and
+// at 0 leaves the sample stream exactly as it was.
+TEST(Train, StartFractionDrawsTheReachFromTheReadyPose) {
+  const dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
+  std::map<std::string, int64_t> first;  // each episode's first sample
+  for (const auto& e : ds.config().at("episodes"))
+    first[e.at("name").get<std::string>()] = std::max<int64_t>(1, e.at("robot_start_index").get<int64_t>());
+  TrainConfig c;
+  c.batch_size = 64;
+  c.start_frames = 3;
+  const std::vector<int64_t> starts = start_samples(ds, c);
+  ASSERT_EQ(starts.size(), 6u) << "3 samples from each of the 2 training episodes";
+  for (int64_t i : starts) EXPECT_LT(ds.frames_after_start(dataset::Split::kTrain, i), 3);
+  const auto after_start = [&](const dataset::Sample& s) { return s.frame - first.at(s.episode); };
+
+  c.start_fraction = 1.0;
+  for (const auto& s : draw_batch(ds, c, starts, 7)) EXPECT_LT(after_start(s), 3) << s.episode << " frame " << s.frame;
+  c.start_fraction = 0.5;
+  int early = 0, drawn = 0;
+  for (int64_t step = 0; step < 20; ++step)
+    for (const auto& s : draw_batch(ds, c, starts, step)) early += after_start(s) < 3, ++drawn;
+  // Half from the pool, plus the uniform half's share of it (6 of the training samples).
+  const double expected = 0.5 + 0.5 * 6.0 / static_cast<double>(ds.size(dataset::Split::kTrain));
+  EXPECT_NEAR(static_cast<double>(early) / drawn, expected, 0.06);
+
+  // At 0 the stream is that of a config without the keys.
+  c.start_fraction = 0;
+  TrainConfig plain;
+  plain.batch_size = 64;
+  const auto a = draw_batch(ds, c, starts, 3), b = draw_batch(ds, plain, {}, 3);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].frame, b[i].frame);
+    EXPECT_EQ(a[i].episode, b[i].episode);
+  }
+  EXPECT_THROW(TrainConfig::from_json({{"start_fraction", 1.5}}), Error);
+  EXPECT_THROW(TrainConfig::from_json({{"start_frames", -1}}), Error);
 }
 
 TEST(Train, ResumeAfterInterruptionIsBitIdentical) {

@@ -167,7 +167,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
         if (is_start) start.add(p, t, bundle.normalization);
       }
       sample_means.push_back(chunk_xyz / H);
-      grasp_targets.add(samples[s].episode, samples[s].frame, pred_chunk.data(), target_chunk.data());
+      grasp_targets.add(samples[s].episode, samples[s].frame, is_start, pred_chunk.data(), target_chunk.data());
     }
     bar.add(static_cast<int64_t>(samples.size()));
     samples.clear();

@@ -43,10 +43,12 @@ nlohmann::json GraspTargetSummary::to_json() const {
           {"same_step", same_step.to_json()},
           {"predicted_close", predicted_close.to_json()},
           {"first_same_step", first_same_step.to_json()},
-          {"first_predicted_close", first_predicted_close.to_json()}};
+          {"first_predicted_close", first_predicted_close.to_json()},
+          {"from_start", from_start.to_json()},
+          {"from_start_predicted_close", from_start_predicted_close.to_json()}};
 }
 
-void GraspTargets::add(const std::string& episode, int64_t frame, const double* pred, const double* target) {
+void GraspTargets::add(const std::string& episode, int64_t frame, bool episode_start, const double* pred, const double* target) {
   const auto width = [](const double* chunk, int k) { return chunk[k * 10 + kWidth]; };
   for (int k = 2; k < horizon_; ++k) {
     const bool falls = width(target, k) < width(target, k - 1) - kCloseDropM;
@@ -60,6 +62,7 @@ void GraspTargets::add(const std::string& episode, int64_t frame, const double* 
     Prediction p;
     p.episode = episode;
     p.closing_frame = frame + k;
+    p.from_start = episode_start;
     for (int a = 0; a < 3; ++a) p.same_step_m[a] = pred[k * 10 + a] - target[k * 10 + a];
     const double open_m = width(target, k - 1);
     for (int j = 0; j < horizon_ && !p.closes; ++j) {
@@ -80,14 +83,17 @@ GraspTargetSummary GraspTargets::summary() const {
     const auto it = first_closing.find(p.episode);
     if (it == first_closing.end() || p.closing_frame < it->second) first_closing[p.episode] = p.closing_frame;
   }
-  std::vector<std::array<double, 3>> same, at_close, first_same, first_at_close;
+  std::vector<std::array<double, 3>> same, at_close, first_same, first_at_close, start, start_at_close;
   for (const auto& p : predictions_) {
     const bool first = p.closing_frame == first_closing.at(p.episode);
     same.push_back(p.same_step_m);
+    const bool from_start = first && p.from_start;
     if (first) first_same.push_back(p.same_step_m);
+    if (from_start) start.push_back(p.same_step_m);
     if (!p.closes) continue;
     at_close.push_back(p.at_close_m);
     if (first) first_at_close.push_back(p.at_close_m);
+    if (from_start) start_at_close.push_back(p.at_close_m);
   }
   GraspTargetSummary s;
   s.closings = static_cast<int64_t>(closings.size());
@@ -96,6 +102,8 @@ GraspTargetSummary GraspTargets::summary() const {
   s.predicted_close = error_of(at_close);
   s.first_same_step = error_of(first_same);
   s.first_predicted_close = error_of(first_at_close);
+  s.from_start = error_of(start);
+  s.from_start_predicted_close = error_of(start_at_close);
   return s;
 }
 

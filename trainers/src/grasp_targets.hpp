@@ -40,6 +40,12 @@ struct GraspTargetSummary {
   // The same two for each episode's first closing only (the reach from the ready pose: the
   // first object's grasp).
   GraspTargetError first_same_step, first_predicted_close;
+  // The first closing as the episode's first sample predicts it, from the ready pose: the
+  // prediction a closed-loop reach commits to first. A policy that refines its target on the way
+  // in only because the demonstrated path already points at the object (small errors at short
+  // leads) cannot do so on its own, off-target path; then its closed-loop first grasps miss
+  // about as this row does.
+  GraspTargetError from_start, from_start_predicted_close;
 
   nlohmann::json to_json() const;
 };
@@ -60,8 +66,9 @@ class GraspTargets {
   explicit GraspTargets(int horizon) : horizon_(horizon) {}
 
   // pred and target: [horizon x 10] actions in physical units (xyz metres, rotation 6D, gripper
-  // width metres) of the sample at `frame` of `episode`.
-  void add(const std::string& episode, int64_t frame, const double* pred, const double* target);
+  // width metres) of the sample at `frame` of `episode`; `episode_start`: it is the episode's
+  // first sample.
+  void add(const std::string& episode, int64_t frame, bool episode_start, const double* pred, const double* target);
 
   GraspTargetSummary summary() const;
 
@@ -69,6 +76,7 @@ class GraspTargets {
   struct Prediction {
     std::string episode;
     int64_t closing_frame = 0;
+    bool from_start = false;
     std::array<double, 3> same_step_m{};
     bool closes = false;
     std::array<double, 3> at_close_m{};

@@ -45,7 +45,9 @@ nlohmann::json TrainConfig::to_json() const {
           {"se3_max_shift_m", se3_max_shift_m},
           {"se3_max_yaw_deg", se3_max_yaw_deg},
           {"se3_warp_image", se3_warp_image},
-          {"image_shift_px", image_shift_px}};
+          {"image_shift_px", image_shift_px},
+          {"start_fraction", start_fraction},
+          {"start_frames", start_frames}};
 }
 
 TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& where) {
@@ -81,6 +83,8 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   get("se3_max_yaw_deg", c.se3_max_yaw_deg);
   get("se3_warp_image", c.se3_warp_image);
   get("image_shift_px", c.image_shift_px);
+  get("start_fraction", c.start_fraction);
+  get("start_frames", c.start_frames);
   auto fail = [&](const std::string& key, const std::string& why) {
     throw Error("training config key '" + key + "' " + why, ErrorContext{where, {}, "train." + key, {}});
   };
@@ -95,6 +99,8 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   if (c.threads < 1) fail("threads", "must be >= 1");
   if (!(c.drop_probability >= 0 && c.drop_probability <= 1)) fail("drop_probability", "must be in 0..1");
   if (c.ema_decay < 0 || c.ema_decay >= 1) fail("ema_decay", "must be in [0, 1)");
+  if (!(c.start_fraction >= 0 && c.start_fraction <= 1)) fail("start_fraction", "must be in 0..1");
+  if (c.start_frames < 0) fail("start_frames", "must be >= 0 (0: the horizon)");
   return c;
 }
 
@@ -177,25 +183,6 @@ bool decays(const std::string& name) {
   return true;
 }
 
-std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const TrainConfig& c, int64_t step) {
-  std::mt19937_64 rng(step_seed(c.seed, step, 1));
-  dataset::AugmentOptions aug;
-  aug.random_drop = c.random_drop;
-  aug.drop_probability = c.drop_probability;
-  aug.se3 = c.se3_augment;
-  aug.max_shift_m = c.se3_max_shift_m;
-  aug.max_yaw_rad = c.se3_max_yaw_deg * M_PI / 180.0;
-  aug.se3_warp_image = c.se3_warp_image;
-  aug.image_shift_px = c.image_shift_px;
-  const int64_t n = ds.size(dataset::Split::kTrain);
-  std::vector<dataset::Sample> samples;
-  for (int i = 0; i < c.batch_size; ++i) {
-    const int64_t index = static_cast<int64_t>(rng() % static_cast<uint64_t>(n));
-    samples.push_back(ds.sample(dataset::Split::kTrain, index, rng, aug));
-  }
-  return samples;
-}
-
 double validation_loss(const policy::Policy& model, const std::vector<policy::Batch>& batches) {
   if (batches.empty()) return -1;
   ag::NoGradGuard no_grad;
@@ -217,6 +204,39 @@ void write_losses_csv(const fs::path& path, const LossLog& log) {
 }
 
 }  // namespace
+
+// The training samples within `start_frames` (0: the horizon) of their episode's first.
+std::vector<int64_t> start_samples(const dataset::TrackDataset& ds, const TrainConfig& c) {
+  const int64_t frames = c.start_frames > 0 ? c.start_frames : ds.horizon();
+  std::vector<int64_t> out;
+  for (int64_t i = 0; i < ds.size(dataset::Split::kTrain); ++i)
+    if (ds.frames_after_start(dataset::Split::kTrain, i) < frames) out.push_back(i);
+  return out;
+}
+
+std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const TrainConfig& c, const std::vector<int64_t>& starts,
+                                        int64_t step) {
+  std::mt19937_64 rng(step_seed(c.seed, step, 1));
+  dataset::AugmentOptions aug;
+  aug.random_drop = c.random_drop;
+  aug.drop_probability = c.drop_probability;
+  aug.se3 = c.se3_augment;
+  aug.max_shift_m = c.se3_max_shift_m;
+  aug.max_yaw_rad = c.se3_max_yaw_deg * M_PI / 180.0;
+  aug.se3_warp_image = c.se3_warp_image;
+  aug.image_shift_px = c.image_shift_px;
+  const int64_t n = ds.size(dataset::Split::kTrain);
+  std::vector<dataset::Sample> samples;
+  for (int i = 0; i < c.batch_size; ++i) {
+    int64_t index = static_cast<int64_t>(rng() % static_cast<uint64_t>(n));
+    // Drawn only when asked for, so runs without it keep their exact sample stream.
+    if (c.start_fraction > 0 && !starts.empty() && std::uniform_real_distribution<double>(0, 1)(rng) < c.start_fraction)
+      index = starts[rng() % starts.size()];
+    samples.push_back(ds.sample(dataset::Split::kTrain, index, rng, aug));
+  }
+  return samples;
+}
+
 
 std::vector<std::string> config_warnings(const policy::PolicyConfig& policy, const TrainConfig& train) {
   std::vector<std::string> out;
@@ -292,6 +312,7 @@ TrainSummary run_training(const TrainOptions& o) {
     }
   }
 
+  const std::vector<int64_t> starts = tc.start_fraction > 0 ? start_samples(ds, tc) : std::vector<int64_t>{};
   TrainSummary summary;
   summary.warnings = config_warnings(pc, tc);
   for (const auto& w : summary.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
@@ -316,7 +337,7 @@ TrainSummary run_training(const TrainOptions& o) {
   model->train();
   while (state.step < tc.steps && (o.stop_after == 0 || ran < o.stop_after)) {
     const int64_t step = state.step;
-    policy::Batch batch = policy::collate(draw_batch(ds, tc, step), pc, true);
+    policy::Batch batch = policy::collate(draw_batch(ds, tc, starts, step), pc, true);
     batch.seed = step_seed(tc.seed, step, 2);
     ag::manual_seed(step_seed(tc.seed, step, 4));  // dropout masks
     adam.set_lr(optim::cosine_with_warmup(step, tc.lr, tc.warmup_steps, tc.steps, tc.min_lr));

@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "libcore/dataset/dataset.hpp"
 #include "libcore/policy/policy_config.hpp"
 
 namespace histpol::trainers {
@@ -48,10 +49,25 @@ struct TrainConfig {
   // docs/results.md before 2026-12-22 were trained with the image fixed.
   bool se3_warp_image = false;
   int image_shift_px = 0;              // image policies: random translation by up to N px
+  // The share of each batch drawn from the first `start_frames` samples of the episodes (0: every
+  // sample alike). An episode's first chunks hold the whole reach from the ready pose to the
+  // first object, which a closed-loop reach commits to (evaluate's grasp targets "from the
+  // start"), yet they are 1 in 10-20 of its samples.
+  double start_fraction = 0;
+  int start_frames = 0;                // 0: the horizon
 
   nlohmann::json to_json() const;
   static TrainConfig from_json(const nlohmann::json& j, const std::string& where = "");
 };
+
+// The training samples within `start_frames` (0: the horizon) of their episode's first: the
+// pool TrainConfig::start_fraction draws from.
+std::vector<int64_t> start_samples(const dataset::TrackDataset& ds, const TrainConfig& c);
+// The training batch of `step`: indices uniform over the training split (a start_fraction share
+// from `starts`), each sample augmented as the config says. A function of (config, step) only,
+// which is what makes --resume bit-identical.
+std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const TrainConfig& c, const std::vector<int64_t>& starts,
+                                        int64_t step);
 
 struct TrainOptions {
   std::filesystem::path dataset;
