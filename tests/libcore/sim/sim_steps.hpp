@@ -2,6 +2,7 @@
 // for some control periods.
 #pragma once
 
+#include <functional>
 #include <string>
 
 #include "libcore/sim/env.hpp"
@@ -18,10 +19,15 @@ inline SimOptions without_idle_stop(const std::string& task) {
 }
 
 // The expert's rollout of episode `seed` to its end.
-inline TrialResult run_expert(SimEnv& env, uint64_t seed) {
+// `on_step`, if given, sees the world after every step.
+inline TrialResult run_expert(SimEnv& env, uint64_t seed, const ExpertOptions& options = {},
+                              const std::function<void(const World&)>& on_step = {}) {
   env.reset(seed);
-  Expert expert = env.make_expert();
-  while (!env.done()) env.step(expert.act(env.world()));
+  Expert expert = env.make_expert(options);
+  while (!env.done()) {
+    env.step(expert.act(env.world()));
+    if (on_step) on_step(env.world());
+  }
   return env.result();
 }
 

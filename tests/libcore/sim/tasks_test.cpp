@@ -8,6 +8,7 @@
 #include "libcore/base/error.hpp"
 #include "libcore/sim/env.hpp"
 #include "libcore/sim/evaluate.hpp"
+#include "tests/libcore/sim/sim_steps.hpp"
 
 namespace histpol::sim {
 namespace {
@@ -216,16 +217,11 @@ FirstApproach first_approach_on_swap_hard(uint64_t seed, double approach_offset_
   SimOptions o;
   o.task = "swap_hard";
   SimEnv env(o);
-  env.reset(seed);
   ExpertOptions eo;
   eo.approach_offset_m = approach_offset_m;
-  Expert expert = env.make_expert(eo);
   std::vector<Vec3> tcp_at_frame;  // after frame k's step
-  while (!env.done()) {
-    env.step(expert.act(env.world()));
-    tcp_at_frame.push_back(env.world().robot.tcp.translation());
-  }
-  const TrialResult r = env.result();
+  const TrialResult r =
+      testing::run_expert(env, seed, eo, [&](const World& w) { tcp_at_frame.push_back(w.robot.tcp.translation()); });
   FirstApproach a;
   a.success = r.success;
   a.all_grasped = !r.grasp_attempts.empty();

@@ -98,10 +98,7 @@ TEST(TrialRecords, AnExpertTakingTheShovelOffCentreStillLoadsEveryDip) {
   options.handle_grasp_spread_m = 0.015;
   double widest = 0;
   for (uint64_t seed = 0; seed < 6; ++seed) {
-    env.reset(seed);
-    Expert expert = env.make_expert(options);
-    while (!env.done()) env.step(expert.act(env.world()));
-    const TrialResult r = env.result();
+    const TrialResult r = run_expert(env, seed, options);
     EXPECT_TRUE(r.success) << "seed " << seed;
     ASSERT_FALSE(r.grasp_attempts.empty());
     const double along = r.grasp_attempts[0].along_handle_m;
