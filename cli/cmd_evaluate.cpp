@@ -54,6 +54,10 @@ int run_evaluate(EvaluateArgs& a) {
     print_grasp_row("where the prediction closes", g.predicted_close);
     print_grasp_row("first closing, at its step", g.first_same_step);
     print_grasp_row("first closing, where it closes", g.first_predicted_close);
+    const int H = static_cast<int>(r.xyz_m_by_step.size());
+    const std::string near = "  ... 2-" + std::to_string(H / 2 - 1) + " frames ahead", far = "  ... " + std::to_string(H / 2) + "-" + std::to_string(H - 1) + " frames ahead";
+    print_grasp_row(near.c_str(), g.first_near);
+    print_grasp_row(far.c_str(), g.first_far);
     print_grasp_row("first closing, from the start", g.from_start);
     print_grasp_row("  ... where the start closes", g.from_start_predicted_close);
   }

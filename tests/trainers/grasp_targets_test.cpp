@@ -132,6 +132,11 @@ TEST(GraspTargets, TheStartRowIsTheFirstSamplesPredictionOfTheFirstClosing) {
   // Later samples of the same closing are on target.
   EXPECT_EQ(s.first_same_step.predictions, 12 - 1 - 1);  // leads 2..10 from frames 2..10, and the start's 11
   EXPECT_NEAR(s.first_same_step.bias_m[1], 0.025 / 10, 1e-12);
+  // Leads 2..9 (frames 3..10) are on target; 10..11 hold the start's lead 11 and frame 2's 10.
+  EXPECT_EQ(s.first_near.predictions, 8);
+  EXPECT_NEAR(s.first_near.bias_m[1], 0.0, 1e-12);
+  EXPECT_EQ(s.first_far.predictions, 2);
+  EXPECT_NEAR(s.first_far.bias_m[1], 0.025 / 2, 1e-12);
 }
 
 TEST(GraspTargets, FingersPreShapedDuringAReachAreNoClosing) {

@@ -44,6 +44,8 @@ nlohmann::json GraspTargetSummary::to_json() const {
           {"predicted_close", predicted_close.to_json()},
           {"first_same_step", first_same_step.to_json()},
           {"first_predicted_close", first_predicted_close.to_json()},
+          {"first_near", first_near.to_json()},
+          {"first_far", first_far.to_json()},
           {"from_start", from_start.to_json()},
           {"from_start_predicted_close", from_start_predicted_close.to_json()}};
 }
@@ -62,6 +64,7 @@ void GraspTargets::add(const std::string& episode, int64_t frame, bool episode_s
     Prediction p;
     p.episode = episode;
     p.closing_frame = frame + k;
+    p.lead = k;
     p.from_start = episode_start;
     for (int a = 0; a < 3; ++a) p.same_step_m[a] = pred[k * 10 + a] - target[k * 10 + a];
     const double open_m = width(target, k - 1);
@@ -83,12 +86,13 @@ GraspTargetSummary GraspTargets::summary() const {
     const auto it = first_closing.find(p.episode);
     if (it == first_closing.end() || p.closing_frame < it->second) first_closing[p.episode] = p.closing_frame;
   }
-  std::vector<std::array<double, 3>> same, at_close, first_same, first_at_close, start, start_at_close;
+  std::vector<std::array<double, 3>> same, at_close, first_same, first_at_close, start, start_at_close, near, far;
   for (const auto& p : predictions_) {
     const bool first = p.closing_frame == first_closing.at(p.episode);
     same.push_back(p.same_step_m);
     const bool from_start = first && p.from_start;
     if (first) first_same.push_back(p.same_step_m);
+    if (first) (p.lead < horizon_ / 2 ? near : far).push_back(p.same_step_m);
     if (from_start) start.push_back(p.same_step_m);
     if (!p.closes) continue;
     at_close.push_back(p.at_close_m);
@@ -102,6 +106,8 @@ GraspTargetSummary GraspTargets::summary() const {
   s.predicted_close = error_of(at_close);
   s.first_same_step = error_of(first_same);
   s.first_predicted_close = error_of(first_at_close);
+  s.first_near = error_of(near);
+  s.first_far = error_of(far);
   s.from_start = error_of(start);
   s.from_start_predicted_close = error_of(start_at_close);
   return s;

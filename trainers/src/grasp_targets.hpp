@@ -40,6 +40,8 @@ struct GraspTargetSummary {
   // The same two for each episode's first closing only (the reach from the ready pose: the
   // first object's grasp).
   GraspTargetError first_same_step, first_predicted_close;
+  // first_same_step split by lead: 2 .. H/2 - 1 frames ahead, and H/2 .. H - 1.
+  GraspTargetError first_near, first_far;
   // The first closing as the episode's first sample predicts it, from the ready pose: the
   // prediction a closed-loop reach commits to first. A policy that refines its target on the way
   // in only because the demonstrated path already points at the object (small errors at short
@@ -76,6 +78,7 @@ class GraspTargets {
   struct Prediction {
     std::string episode;
     int64_t closing_frame = 0;
+    int lead = 0;
     bool from_start = false;
     std::array<double, 3> same_step_m{};
     bool closes = false;
