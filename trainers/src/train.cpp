@@ -237,7 +237,6 @@ std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const T
   return samples;
 }
 
-
 std::vector<std::string> config_warnings(const policy::PolicyConfig& policy, const TrainConfig& train) {
   std::vector<std::string> out;
   if (policy.wrist_camera && train.se3_augment)
