@@ -89,7 +89,11 @@ void register_sim(CLI::App& root, CommandList& commands) {
 
   CLI::App* rec = sim_app->add_subcommand("record", "Record expert demonstrations in the RISE layout (+ ground truth)");
   add_common(rec, a->record.task, a->record.width, a->record.height, a->record.fps, a->record.wrist_camera);
-  rec->add_option("--episodes", a->record.episodes, "Number of episodes")->check(CLI::Range(1, 100000))->capture_default_str();
+  rec->add_option("--episodes", a->record.episodes, "Number of episodes")->check(CLI::Range(1, 10000))->capture_default_str();
+  rec->add_option("--first-episode", a->record.first_episode,
+                  "Index of the first episode recorded, to extend a recording (episode k is episode_<k>, seed + k)")
+      ->check(CLI::Range(0, 9999))
+      ->capture_default_str();
   rec->add_option("--seed", a->record.seed, "Seed of episode 0 (episode k uses seed + k)")->capture_default_str();
   rec->add_option("--out", a->record.out, "Output folder (calib/, train/, ground_truth/)")->required();
   rec->add_option("--threads", a->record.threads, "Episodes recorded in parallel (0: twice the cores)")->check(CLI::Range(0, 256))->capture_default_str();

@@ -109,6 +109,15 @@ EpisodeSummary record_episode(const RecordOptions& o, int k, const std::string& 
 RecordSummary record(const RecordOptions& o) {
   make_task(o.task);  // validates the name before touching the disk
   if (o.episodes < 1) throw Error("--episodes must be at least 1", ErrorContext{{}, {}, "episodes", {}});
+  if (o.first_episode < 0)
+    throw Error("--first-episode must be 0 or more", ErrorContext{{}, {}, "first-episode", {}});
+  // Names are episode_<k> with four digits, so that they sort in recording order.
+  if (o.first_episode + static_cast<int64_t>(o.episodes) > 10000)
+    throw Error("episodes " + std::to_string(o.first_episode) + " … " +
+                    std::to_string(o.first_episode + static_cast<int64_t>(o.episodes) - 1) +
+                    " go past episode_9999; record at most " + std::to_string(std::max(0, 10000 - o.first_episode)) +
+                    " episodes from there",
+                ErrorContext{{}, {}, "episodes", {}});
   if (o.fps <= 0) throw Error("--fps must be positive", ErrorContext{{}, {}, "fps", {}});
   if (o.width < 16 || o.height < 16) throw Error("image size too small", ErrorContext{{}, {}, "width", {}});
   const auto start = std::chrono::steady_clock::now();
@@ -143,7 +152,7 @@ RecordSummary record(const RecordOptions& o) {
   auto worker = [&] {
     for (int k; (k = next.fetch_add(1)) < o.episodes;) {
       try {
-        summary.episodes[static_cast<size_t>(k)] = record_episode(o, k, calib_id);
+        summary.episodes[static_cast<size_t>(k)] = record_episode(o, o.first_episode + k, calib_id);
         if (o.on_episode_done) {
           std::lock_guard<std::mutex> lock(mutex);
           o.on_episode_done(k);

@@ -19,6 +19,7 @@ namespace histpol::sim {
 struct RecordOptions {
   std::string task;                 // one of task_names()
   int episodes = 50;
+  int first_episode = 0;            // records episodes first_episode … first_episode + episodes − 1
   uint64_t seed = 0;                // episode k uses seed + k
   std::filesystem::path out;
   int width = 640, height = 480;
@@ -42,7 +43,7 @@ struct EpisodeSummary {
 };
 
 struct RecordSummary {
-  std::vector<EpisodeSummary> episodes;
+  std::vector<EpisodeSummary> episodes;  // in episode order, from first_episode
   int64_t frames = 0;
   double seconds = 0;
   Metrics metrics;   // of the recorded behaviour (the expert: SR = DA = 100%)

@@ -13,6 +13,7 @@
 #include "formats/rise/rise_layout.hpp"
 #include "formats/store/store.hpp"
 #include "formats/store/store_validate.hpp"
+#include "libcore/base/error.hpp"
 #include "libcore/sim/ground_truth.hpp"
 #include "libcore/sim/record.hpp"
 #include "libcore/sim/view.hpp"
@@ -79,6 +80,46 @@ TEST(Record, SameSeedGivesByteIdenticalRecordings) {
   record(oc);
   EXPECT_NE(hash_tree(a), hash_tree(oc.out));
   for (const fs::path& p : {a, b, oc.out}) fs::remove_all(p);
+}
+
+// `first_episode` extends a recording: episodes 1 … 2 recorded on their own are byte-identical to
+// those of a recording of 0 … 2 (same names, seeds, calibration and start times), and ingesting
+// the two parts into one store gives the whole.
+TEST(Record, FirstEpisodeExtendsARecordingByteForByte) {
+  const fs::path whole = temp_dir("extend_whole"), head = temp_dir("extend_head"), tail = temp_dir("extend_tail");
+  RecordOptions all = small("guess_easy", whole, 3), first = small("guess_easy", head, 1),
+                rest = small("guess_easy", tail, 2);
+  rest.first_episode = 1;
+  for (RecordOptions* o : {&all, &first, &rest}) o->width = 160, o->height = 120;
+  record(all);
+  record(first);
+  const RecordSummary s = record(rest);
+  ASSERT_EQ(s.episodes.size(), 2u);
+  EXPECT_EQ(s.episodes[0].name, "episode_0001");
+  EXPECT_EQ(s.episodes[1].seed, all.seed + 2);
+  EXPECT_FALSE(fs::exists(tail / "train" / "episode_0000"));
+  for (const char* name : {"episode_0001", "episode_0002"})
+    for (const char* part : {"train", "ground_truth"})
+      EXPECT_EQ(hash_tree(whole / part / name), hash_tree(tail / part / name)) << part << "/" << name;
+  EXPECT_EQ(hash_tree(whole / "calib"), hash_tree(tail / "calib"));
+
+  ingest::IngestOptions io;
+  io.out = temp_dir("extend_store") / "store";
+  io.progress = false;
+  for (const fs::path& source : {head, tail}) {
+    io.source = source;
+    ingest::run_ingest(io);
+  }
+  const store::Store st = store::Store::open(io.out);
+  EXPECT_EQ(st.episode_names(), (std::vector<std::string>{"episode_0000", "episode_0001", "episode_0002"}));
+  EXPECT_TRUE(store::validate_store(io.out, store::ValidateOptions{}).ok());
+
+  RecordOptions past_the_names = small("guess_easy", temp_dir("extend_bad"), 2);
+  past_the_names.first_episode = 9999;
+  EXPECT_THROW(record(past_the_names), Error);
+  past_the_names.first_episode = -1;
+  EXPECT_THROW(record(past_the_names), Error);
+  for (const fs::path& p : {whole, head, tail, io.out.parent_path(), past_the_names.out}) fs::remove_all(p);
 }
 
 // `approach_offset_m` reaches the recording's expert (the episode changes) and the expert still
