@@ -136,6 +136,8 @@ class TrackDataset {
 
  private:
   struct Episode;
+  // The (episode, frame) of a sample, or a clear error for an index outside the split.
+  const std::pair<int, int64_t>& entry(Split split, int64_t index) const;
   Sample make_sample(const Episode& e, int64_t t, int drop, const Eigen::Matrix4d* T_aug) const;
   std::filesystem::path dir_;
   nlohmann::json config_;

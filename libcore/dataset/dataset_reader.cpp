@@ -91,19 +91,22 @@ int64_t TrackDataset::size(Split split) const {
   return static_cast<int64_t>((split == Split::kTrain ? train_ : val_).size());
 }
 
-int64_t TrackDataset::frames_after_start(Split split, int64_t index) const {
+const std::pair<int, int64_t>& TrackDataset::entry(Split split, int64_t index) const {
   const auto& list = split == Split::kTrain ? train_ : val_;
   if (index < 0 || index >= static_cast<int64_t>(list.size()))
-    throw Error("sample index out of range", ErrorContext{dir_.string(), index, split == Split::kTrain ? "train" : "val", {}});
-  const auto& [e, t] = list[static_cast<size_t>(index)];
+    throw Error("sample index " + std::to_string(index) + " is outside the " + std::to_string(list.size()) + " " +
+                    (split == Split::kTrain ? "train" : "val") + " samples",
+                ErrorContext{dir_.string(), index, split == Split::kTrain ? "train" : "val", {}});
+  return list[static_cast<size_t>(index)];
+}
+
+int64_t TrackDataset::frames_after_start(Split split, int64_t index) const {
+  const auto& [e, t] = entry(split, index);
   return t - std::max<int64_t>(1, episodes_[static_cast<size_t>(e)]->robot_start);
 }
 
 Sample TrackDataset::sample(Split split, int64_t index, std::mt19937_64& rng, const AugmentOptions& aug) const {
-  const auto& list = split == Split::kTrain ? train_ : val_;
-  if (index < 0 || index >= static_cast<int64_t>(list.size()))
-    throw Error("sample index out of range", ErrorContext{dir_.string(), index, split == Split::kTrain ? "train" : "val", {}});
-  const auto& [e, t] = list[static_cast<size_t>(index)];
+  const auto& [e, t] = entry(split, index);
   int drop = aug.fixed_drop;
   std::optional<Eigen::Matrix4d> T_aug;
   if (split == Split::kTrain) {

@@ -32,10 +32,25 @@ EvaluateOptions options() {
   return o;
 }
 
+// What the by-hand checks need: the tiny dataset, its bundle, gradients off and the samples
+// exactly as the evaluator draws them (no augmentation).
+struct ByHand {
+  dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
+  policy::Bundle b = policy::load_bundle(bundle());
+  ag::NoGradGuard no_grad;
+  std::mt19937_64 rng{0};
+  dataset::Sample sample(dataset::Split split, int64_t index) {
+    dataset::AugmentOptions none;
+    none.random_drop = false;
+    return ds.sample(split, index, rng, none);
+  }
+};
+
 TEST(Evaluate, NormalisedErrorIsThePolicysL1LossAndMetresMatchByHand) {
   const EvaluateResult r = evaluate_offline(options());
-  const dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
-  const policy::Bundle b = policy::load_bundle(bundle());
+  ByHand by_hand;
+  const dataset::TrackDataset& ds = by_hand.ds;
+  const policy::Bundle& b = by_hand.b;
   const int64_t n = ds.size(dataset::Split::kVal);
   ASSERT_GT(n, 5);
   EXPECT_EQ(r.samples, n);
@@ -45,13 +60,9 @@ TEST(Evaluate, NormalisedErrorIsThePolicysL1LossAndMetresMatchByHand) {
 
   // The policy's loss on one sample at a time, and the position error of the executed (first)
   // action by hand, against the evaluator's batched numbers.
-  ag::NoGradGuard no_grad;
-  dataset::AugmentOptions none;
-  none.random_drop = false;
-  std::mt19937_64 rng(0);
   double loss = 0, first_xyz = 0;
   for (int64_t i = 0; i < n; ++i) {
-    const dataset::Sample s = ds.sample(dataset::Split::kVal, i, rng, none);
+    const dataset::Sample s = by_hand.sample(dataset::Split::kVal, i);
     const policy::Batch batch = policy::collate({s}, b.config, true);
     loss += b.model->loss(batch).item() / static_cast<double>(n);
     const ag::Tensor pred = b.model->predict(batch, 0);
@@ -85,26 +96,23 @@ TEST(Evaluate, GraspTargetsAreThoseOfThePredictionsInPhysicalUnits) {
   EvaluateOptions o = options();
   o.split = "train";
   const EvaluateResult r = evaluate_offline(o);
-  const dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
-  const policy::Bundle b = policy::load_bundle(bundle());
-  ag::NoGradGuard no_grad;
-  dataset::AugmentOptions none;
-  none.random_drop = false;
-  std::mt19937_64 rng(0);
+  ByHand by_hand;
+  const dataset::TrackDataset& ds = by_hand.ds;
+  const policy::Bundle& b = by_hand.b;
   const int H = ds.horizon();
-  GraspTargets by_hand(H);
+  GraspTargets targets(H);
   std::map<std::string, int64_t> start_frame;  // each episode's first sample
   for (const auto& e : ds.config().at("episodes"))
     start_frame[e.at("name").get<std::string>()] = std::max<int64_t>(1, e.at("robot_start_index").get<int64_t>());
   for (int64_t i = 0; i < ds.size(dataset::Split::kTrain); ++i) {
-    const dataset::Sample s = ds.sample(dataset::Split::kTrain, i, rng, none);
+    const dataset::Sample s = by_hand.sample(dataset::Split::kTrain, i);
     const ag::Tensor pred = b.model->predict(policy::collate({s}, b.config, true), 0);
     std::vector<double> p(static_cast<size_t>(H) * 10), t(p.size());
     for (size_t c = 0; c < p.size(); ++c) p[c] = pred.data<float>()[c], t[c] = s.actions[c];
     for (int k = 0; k < H; ++k) b.normalization.denormalize_action(p.data() + k * 10), b.normalization.denormalize_action(t.data() + k * 10);
-    by_hand.add(s.episode, s.frame, s.frame == start_frame.at(s.episode), p.data(), t.data());
+    targets.add(s.episode, s.frame, s.frame == start_frame.at(s.episode), p.data(), t.data());
   }
-  const GraspTargetSummary want = by_hand.summary();
+  const GraspTargetSummary want = targets.summary();
   EXPECT_GT(want.closings, 0);
   EXPECT_EQ(r.grasp_targets.from_start.predictions, want.from_start.predictions);
   EXPECT_EQ(r.grasp_targets.closings, want.closings);
@@ -145,16 +153,13 @@ TEST(Evaluate, LagRemovesTheNewestTrackFramesOfEverySample) {
   const EvaluateResult lagged = evaluate_offline(o);
   EXPECT_EQ(lagged.lag, 6);
   EXPECT_EQ(lagged.to_json().at("lag"), 6);
-  const dataset::TrackDataset ds = dataset::TrackDataset::open(test::tiny_dataset());
-  const policy::Bundle b = policy::load_bundle(bundle());
-  ag::NoGradGuard no_grad;
-  dataset::AugmentOptions none;
-  none.random_drop = false;
-  std::mt19937_64 rng(0);
+  ByHand by_hand;
+  const dataset::TrackDataset& ds = by_hand.ds;
+  const policy::Bundle& b = by_hand.b;
   const int64_t n = ds.size(dataset::Split::kVal);
   double loss = 0;
   for (int64_t i = 0; i < n; ++i) {
-    const dataset::Sample fresh = ds.sample(dataset::Split::kVal, i, rng, none);
+    const dataset::Sample fresh = by_hand.sample(dataset::Split::kVal, i);
     const dataset::Sample s = ds.sample_at(fresh.episode, fresh.frame, 6);
     EXPECT_EQ(s.history, std::max<int64_t>(1, fresh.history - 6));
     loss += b.model->loss(policy::collate({s}, b.config, true)).item() / static_cast<double>(n);

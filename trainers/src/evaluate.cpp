@@ -20,19 +20,17 @@ namespace {
 struct ErrorSum {
   double xyz = 0, rot = 0, grip = 0, l1 = 0;
   int64_t n = 0;
-  void add(const double* pred_norm, const double* target_norm, const dataset::Normalization& norm) {
-    double p[10], t[10];
-    std::copy(pred_norm, pred_norm + 10, p);
-    std::copy(target_norm, target_norm + 10, t);
-    for (int k = 0; k < 10; ++k) l1 += std::abs(p[k] - t[k]) / 10.0;
-    xyz += norm.position_distance_m(p, t);
-    norm.denormalize_action(p);
-    norm.denormalize_action(t);
-    const Eigen::Matrix3d Rp = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(p + 3));
-    const Eigen::Matrix3d Rt = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(t + 3));
+  // The normalised pair gives the L1 the training loss sees; the physical pair (denormalised
+  // once by the caller) the metres, degrees and gripper error.
+  void add(const double* pred_norm, const double* target_norm, const double* pred, const double* target) {
+    for (int k = 0; k < 10; ++k) l1 += std::abs(pred_norm[k] - target_norm[k]) / 10.0;
+    const double dx = pred[0] - target[0], dy = pred[1] - target[1], dz = pred[2] - target[2];
+    xyz += std::sqrt(dx * dx + dy * dy + dz * dz);  // as Normalization::position_distance_m
+    const Eigen::Matrix3d Rp = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(pred + 3));
+    const Eigen::Matrix3d Rt = dataset::rotation_from_6d(Eigen::Map<const Eigen::Matrix<double, 6, 1>>(target + 3));
     const double c = std::clamp(((Rp.transpose() * Rt).trace() - 1.0) / 2.0, -1.0, 1.0);
     rot += std::acos(c) * 180.0 / M_PI;
-    grip += std::abs(p[9] - t[9]);
+    grip += std::abs(pred[9] - target[9]);
     ++n;
   }
   ActionError mean() const {
@@ -155,16 +153,18 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
           p[c] = pred.data<float>()[(s * H + k) * 10 + c];
           t[c] = samples[s].actions[static_cast<size_t>(k) * 10 + c];
         }
-        std::copy(p, p + 10, pred_chunk.begin() + k * 10);
-        std::copy(t, t + 10, target_chunk.begin() + k * 10);
-        bundle.normalization.denormalize_action(pred_chunk.data() + k * 10);
-        bundle.normalization.denormalize_action(target_chunk.data() + k * 10);
+        double* const pred_m = pred_chunk.data() + k * 10;
+        double* const target_m = target_chunk.data() + k * 10;
+        std::copy(p, p + 10, pred_m);
+        std::copy(t, t + 10, target_m);
+        bundle.normalization.denormalize_action(pred_m);
+        bundle.normalization.denormalize_action(target_m);
         const double before = by_step[k].xyz;
-        by_step[k].add(p, t, bundle.normalization);
+        by_step[k].add(p, t, pred_m, target_m);
         chunk_xyz += by_step[k].xyz - before;
-        all.add(p, t, bundle.normalization);
-        if (k == 0) first.add(p, t, bundle.normalization);
-        if (is_start) start.add(p, t, bundle.normalization);
+        all.add(p, t, pred_m, target_m);
+        if (k == 0) first.add(p, t, pred_m, target_m);
+        if (is_start) start.add(p, t, pred_m, target_m);
       }
       sample_means.push_back(chunk_xyz / H);
       grasp_targets.add(samples[s].episode, samples[s].frame, is_start, pred_chunk.data(), target_chunk.data());

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <opencv2/core.hpp>
 
 #include "formats/ingest/ingest.hpp"
@@ -101,6 +102,20 @@ TEST(Dataset, SplitsEpisodesAndCountsRobotFramesOnly) {
   EXPECT_EQ(ds.size(Split::kVal), 23);
   EXPECT_EQ(ds.horizon(), 8);
   EXPECT_EQ(ds.config()["obs"], "image");
+  // Samples count from the robot's start (frame 6), and an index outside the split is refused
+  // with the split's size, by sample() and frames_after_start() alike.
+  EXPECT_EQ(ds.frames_after_start(Split::kTrain, 0), 0);
+  EXPECT_EQ(ds.frames_after_start(Split::kVal, 22), 22);
+  std::mt19937_64 rng(0);
+  for (const int64_t index : {int64_t{-1}, int64_t{23}}) {
+    try {
+      ds.sample(Split::kVal, index, rng, AugmentOptions{});
+      ADD_FAILURE() << "index " << index << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("outside the 23 val samples"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(ds.frames_after_start(Split::kTrain, index), Error);
+  }
 }
 
 TEST(Dataset, DropRemovesExactlyTheMostRecentFrames) {
