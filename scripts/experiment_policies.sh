@@ -15,6 +15,8 @@
 #        FIT (histpol dataset --fit-workspace margin in m, 0.05; empty: the fixed RISE box),
 #        SE3 (history-aware policies: se3_augment's xy shift in m, no rotation; default 0: off),
 #        WARP (1: with SE3, warp the image with the shift, train.se3_warp_image; default 0),
+#        START (history-aware policies: train.start_fraction, the share of each batch drawn from
+#        the episodes' first horizon samples; default 0: off),
 #        THREADS (1 per training; PARALLEL trainings run at once, default 2), POLICIES
 #        (default "act hist_act hist_act_nodrop hist_act_oracle"; also "dp hist_dp rise hist_rise
 #        hist_rise_nodrop", the diffusion policies, trained without random drop except
@@ -36,6 +38,7 @@ lr=${LR:-5e-4}
 shift_px=${SHIFT:-4}
 se3=${SE3:-0}
 warp=$([ "${WARP:-0}" = 1 ] && echo true || echo false)
+start_fraction=${START:-0}
 threads=${THREADS:-1}
 parallel=${PARALLEL:-2}
 policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
@@ -74,12 +77,11 @@ for task in $tasks; do
   # history-aware policies shift tracks, proprioception and actions together in xy, so they take
   # positions from the object tokens (docs/policies.md, "Augmentation").
   printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s}}\n' "$lr" "$shift_px" "$batch" > "$d/train_config_act.json"
-  if [ "$se3" != 0 ]; then
-    printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s, "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0, "se3_warp_image": %s}}\n' \
-      "$lr" "$shift_px" "$batch" "$se3" "$warp" > "$d/train_config.json"
-  else
-    cp "$d/train_config_act.json" "$d/train_config.json"
-  fi
+  hist_extra=
+  [ "$se3" != 0 ] && hist_extra+=$(printf ', "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0, "se3_warp_image": %s' "$se3" "$warp")
+  [ "$start_fraction" != 0 ] && hist_extra+=$(printf ', "start_fraction": %s' "$start_fraction")
+  printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s%s}}\n' "$lr" "$shift_px" "$batch" "$hist_extra" \
+    > "$d/train_config.json"
   printf '{"train": {"lr": %s, "batch_size": %s}}\n' "$lr" "$batch" > "$d/train_config_cloud.json"
   train() {  # name, dataset, config, extra flags...
     local name=$1 ds=$2 config=$3 steps=$steps; shift 3
