@@ -158,7 +158,10 @@ NamedMask segment_prompt(const ObjectPrompt& p, const cv::Mat& color, const cv::
 std::vector<NamedMask> ground_truth_masks(const fs::path& dir) {
   const fs::path masks = dir / "masks";
   if (!fs::is_directory(masks))
-    throw Error("no ground-truth masks", ErrorContext{masks.string(), {}, {}, "record with `histpol sim record` (without --no-ground-truth)"});
+    throw Error("no ground-truth masks",
+                ErrorContext{masks.string(), {}, {},
+                             "track with the recording's ground_truth/ folder still in place (or pass --ground-truth DIR); "
+                             "`histpol sim record` with the same seed and flags, without --no-ground-truth, writes it again"});
   std::vector<NamedMask> out;
   for (const auto& e : fs::directory_iterator(masks)) {
     if (e.path().extension() != ".png") continue;

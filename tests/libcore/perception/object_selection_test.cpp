@@ -79,6 +79,18 @@ TEST(ObjectSelection, BadPromptsAreClearErrors) {
   EXPECT_THROW(read_prompts(write_json("dup", R"({"objects": [{"name": "a", "positive": [[1, 1]]}, {"name": "a", "positive": [[2, 2]]}]})")), Error);
   EXPECT_THROW(read_prompts(write_json("json", R"({"objects": [)")), Error);
   EXPECT_THROW(read_prompts(write_json("nothing", R"({"objects": [{"name": "a"}]})")), Error);
+
+  // A recording removed before its store was tracked: the error names the masks folder and how
+  // to get the ground truth back.
+  const std::filesystem::path gone = test::scratch_root() / "recording_removed" / "episode_0007";
+  try {
+    ground_truth_masks(gone);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.context().file, (gone / "masks").string());
+    EXPECT_NE(e.context().hint.find("--ground-truth DIR"), std::string::npos) << e.what();
+    EXPECT_NE(e.context().hint.find("same seed and flags"), std::string::npos) << e.what();
+  }
 }
 
 TEST(ObjectSelection, EpisodePromptsOverrideStorePrompts) {
