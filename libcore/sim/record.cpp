@@ -115,8 +115,9 @@ RecordSummary record(const RecordOptions& o) {
   if (o.first_episode + static_cast<int64_t>(o.episodes) > 10000)
     throw Error("episodes " + std::to_string(o.first_episode) + " … " +
                     std::to_string(o.first_episode + static_cast<int64_t>(o.episodes) - 1) +
-                    " go past episode_9999; record at most " + std::to_string(std::max(0, 10000 - o.first_episode)) +
-                    " episodes from there",
+                    " go past episode_9999, the last four-digit name; from --first-episode " +
+                    std::to_string(o.first_episode) + ", --episodes can be at most " +
+                    std::to_string(std::max(0, 10000 - o.first_episode)),
                 ErrorContext{{}, {}, "episodes", {}});
   if (o.fps <= 0) throw Error("--fps must be positive", ErrorContext{{}, {}, "fps", {}});
   if (o.width < 16 || o.height < 16) throw Error("image size too small", ErrorContext{{}, {}, "width", {}});

@@ -116,7 +116,13 @@ TEST(Record, FirstEpisodeExtendsARecordingByteForByte) {
 
   RecordOptions past_the_names = small("guess_easy", temp_dir("extend_bad"), 2);
   past_the_names.first_episode = 9999;
-  EXPECT_THROW(record(past_the_names), Error);
+  try {
+    record(past_the_names);
+    ADD_FAILURE() << "episodes 9999 and 10000 were recorded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--episodes can be at most 1"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::is_empty(past_the_names.out)) << "refused before writing anything";
   past_the_names.first_episode = -1;
   EXPECT_THROW(record(past_the_names), Error);
   for (const fs::path& p : {whole, head, tail, io.out.parent_path(), past_the_names.out}) fs::remove_all(p);
