@@ -156,7 +156,7 @@ RecordSummary record(const RecordOptions& o) {
         summary.episodes[static_cast<size_t>(k)] = record_episode(o, o.first_episode + k, calib_id);
         if (o.on_episode_done) {
           std::lock_guard<std::mutex> lock(mutex);
-          o.on_episode_done(k);
+          o.on_episode_done(o.first_episode + k);
         }
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);

@@ -90,10 +90,14 @@ TEST(Record, FirstEpisodeExtendsARecordingByteForByte) {
   RecordOptions all = small("guess_easy", whole, 3), first = small("guess_easy", head, 1),
                 rest = small("guess_easy", tail, 2);
   rest.first_episode = 1;
+  std::vector<int> done;
+  rest.on_episode_done = [&done](int k) { done.push_back(k); };
   for (RecordOptions* o : {&all, &first, &rest}) o->width = 160, o->height = 120;
   record(all);
   record(first);
   const RecordSummary s = record(rest);
+  std::sort(done.begin(), done.end());
+  EXPECT_EQ(done, (std::vector<int>{1, 2})) << "the progress hook gets episode indices";
   ASSERT_EQ(s.episodes.size(), 2u);
   EXPECT_EQ(s.episodes[0].name, "episode_0001");
   EXPECT_EQ(s.episodes[1].seed, all.seed + 2);
