@@ -178,6 +178,16 @@ nlohmann::json dips_json(const sim::DipSummary& d) {
           {"missed_outside", {{"x", d.out_x}, {"y", d.out_y}, {"z", d.out_z}}}};
 }
 
+nlohmann::json decisions_json(const sim::DecisionSummary& d) {
+  nlohmann::json points = nlohmann::json::array();
+  for (size_t k = 0; k < d.points.size(); ++k) {
+    const sim::DecisionPointTally& p = d.points[k];
+    points.push_back({{"decision", "D" + std::to_string(k + 1)}, {"made", p.made}, {"correct", p.correct},
+                      {"wrong_choices", p.wrong_choices}, {"pending_at_time_out", p.pending_at_time_out}});
+  }
+  return {{"points", points}, {"pending_at_time_out", d.pending_at_time_out}, {"da_time_outs_wrong", d.da_time_outs_wrong()}};
+}
+
 std::string percent(double x) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * x);
@@ -199,6 +209,12 @@ sim::GraspSummary DeployReport::grasps() const {
   std::vector<std::vector<sim::GraspAttempt>> per_trial;
   for (const auto& t : trials) per_trial.push_back(t.grasp_attempts);
   return sim::summarize_grasps(per_trial);
+}
+
+sim::DecisionSummary DeployReport::decision_summary() const {
+  std::vector<sim::TrialDecisions> per_trial;
+  for (const auto& t : trials) per_trial.push_back({t.num_decisions, t.decisions, t.timed_out});
+  return sim::summarize_decisions(per_trial);
 }
 
 int DeployReport::timed_out_trials() const {
@@ -235,7 +251,7 @@ nlohmann::json DeployReport::to_json() const {
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
           {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"grasps", grasps_json(grasps())},
           {"pours", pours_json(pour_summary())}, {"placements", placements_json(placement_summary())},
-          {"dips", dips_json(dip_summary())},
+          {"dips", dips_json(dip_summary())}, {"decisions", decisions_json(decision_summary())},
           {"elapsed_s", elapsed_s}, {"trials", trials_json}};
 }
 
@@ -391,6 +407,32 @@ std::string placements_line(const DeployReport& r) {
   return buf;
 }
 
+// Each decision point's right / reached, with what the wrong ones chose; then the decisions
+// the clock left pending and the DA that counts them wrong (docs/metrics.md).
+std::string decisions_line(const DeployReport& r) {
+  const sim::DecisionSummary d = r.decision_summary();
+  if (r.trials.empty() || d.points.empty()) return "";
+  std::string line = "  decisions:";
+  for (size_t k = 0; k < d.points.size(); ++k) {
+    const sim::DecisionPointTally& p = d.points[k];
+    line += (k ? ", D" : " D") + std::to_string(k + 1) + " " + std::to_string(p.correct) + "/" + std::to_string(p.made);
+    std::string wrong;
+    for (const auto& [choice, n] : p.wrong_choices) wrong += (wrong.empty() ? "" : ", ") + choice + " " + std::to_string(n);
+    if (!wrong.empty()) line += " (" + wrong + ")";
+  }
+  line += " right";
+  if (!r.timeouts_recorded) return line + "\n";
+  line += "; " + std::to_string(d.pending_at_time_out) + " pending at a time-out";
+  if (d.pending_at_time_out == 0) return line + "\n";
+  std::string where;
+  for (size_t k = 0; k < d.points.size(); ++k)
+    if (d.points[k].pending_at_time_out)
+      where += (where.empty() ? "" : ", ") + ("D" + std::to_string(k + 1)) + " " + std::to_string(d.points[k].pending_at_time_out);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.1f%%", 100.0 * d.da_time_outs_wrong());
+  return line + " (" + where + "); DA with them counted wrong " + buf + "\n";
+}
+
 std::string scoops_line(const DeployReport& r) {
   const sim::DipSummary d = r.dip_summary();
   if (!r.placements_recorded || d.dips == 0) return "";
@@ -429,6 +471,7 @@ std::string format_runtime_lines(const std::vector<DeployReport>& reports) {
                   static_cast<long long>(s.rotation_limits), static_cast<long long>(s.gripper_limits),
                   static_cast<long long>(s.nan_holds), static_cast<long long>(s.watchdog_holds), timeouts.c_str());
     out += buf;
+    out += decisions_line(r);
     const sim::GraspSummary g = r.grasps();
     if (!r.grasps_recorded) continue;
     const sim::Vec3 &m = g.first_mean_offset_mm, &sd = g.first_sd_offset_mm;

@@ -69,6 +69,7 @@ struct DeployReport {
   sim::DipSummary dip_summary() const;
   bool timeouts_recorded = true;     // false for reports written before time-outs were
   int timed_out_trials() const;
+  sim::DecisionSummary decision_summary() const;  // per decision point, over the trials' decisions
 
   nlohmann::json to_json() const;
   static DeployReport from_json(const nlohmann::json& j);  // throws histpol::Error on a bad report
@@ -81,8 +82,9 @@ DeployReport read_report(const std::filesystem::path& path);
 // SR, DA, AL and the accumulated SR at D1..Dn. Cells a policy has no report for show "-"; DA
 // shows "n/a" when no trial reached a decision.
 std::string format_table(const std::vector<DeployReport>& reports);
-// Rates, lag, safety counters and time-outs, one line per report, then how the report's grasps missed and,
-// for tasks that pour or dump, how many pours the containers caught.
+// Rates, lag, safety counters and time-outs, one line per report, then each decision point's
+// right / reached, how the report's grasps missed and, for tasks that pour or dump, how many
+// pours the containers caught.
 std::string format_runtime_lines(const std::vector<DeployReport>& reports);
 // Whether SR differs from the first report of the same task by more than chance: one line per
 // later report of that task, with Fisher's exact test (two-sided) on successes out of trials.

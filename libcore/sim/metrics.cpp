@@ -35,6 +35,39 @@ Metrics compute_metrics(const std::vector<TrialResult>& trials) {
   return m;
 }
 
+DecisionSummary summarize_decisions(const std::vector<TrialDecisions>& trials) {
+  DecisionSummary s;
+  for (const auto& t : trials) {
+    if (static_cast<int>(s.points.size()) < t.num_decisions) s.points.resize(t.num_decisions);
+    int leading = 0;
+    bool ended_wrong = false;
+    for (const auto& d : t.decisions) {
+      if (d.index != leading + 1 || d.index > t.num_decisions) break;  // out of order: stop scoring
+      DecisionPointTally& point = s.points[d.index - 1];
+      ++point.made;
+      ++s.made;
+      if (!d.correct) {
+        ++point.wrong_choices[d.choice];
+        ended_wrong = true;
+        break;
+      }
+      ++point.correct;
+      ++s.correct;
+      ++leading;
+    }
+    if (t.timed_out && !ended_wrong && leading < t.num_decisions) {
+      ++s.points[leading].pending_at_time_out;
+      ++s.pending_at_time_out;
+    }
+  }
+  return s;
+}
+
+double DecisionSummary::da_time_outs_wrong() const {
+  const int judged = made + pending_at_time_out;
+  return judged ? static_cast<double>(correct) / judged : 0.0;
+}
+
 namespace {
 // Per-axis mean and population standard deviation; both stay zero for no values.
 void mean_and_sd(const std::vector<Vec3>& values, Vec3& mean, Vec3& sd) {

@@ -138,6 +138,31 @@ struct Metrics {
 
 Metrics compute_metrics(const std::vector<TrialResult>& trials);
 
+// What the decision metrics read of one trial.
+struct TrialDecisions {
+  int num_decisions = 0;
+  std::vector<DecisionRecord> decisions;
+  bool timed_out = false;
+};
+// One decision point Dk over trials, scored as compute_metrics scores it (up to and including
+// a trial's first wrong decision): how many trials made it, how many right, what the wrong ones
+// chose, and how many trials the clock ended while Dk was pending (docs/metrics.md, "Decisions
+// per point").
+struct DecisionPointTally {
+  int made = 0, correct = 0;
+  std::map<std::string, int> wrong_choices;  // choice -> trials
+  int pending_at_time_out = 0;
+};
+struct DecisionSummary {
+  std::vector<DecisionPointTally> points;  // [k-1]: Dk, for k up to the task's decision count
+  int made = 0, correct = 0;               // the sums, equal to Metrics::decisions_made / _correct
+  int pending_at_time_out = 0;
+  // DA with each decision a time-out left pending counted wrong: correct / (made + pending).
+  // metrics.md leaves those decisions unreached; this is the stricter reading beside it.
+  double da_time_outs_wrong() const;
+};
+DecisionSummary summarize_decisions(const std::vector<TrialDecisions>& trials);
+
 // DA of a policy that picks uniformly among `options_per_decision[k]` options at each Dk (one of
 // them right) and whose trial ends at the first wrong choice: E[correct] / E[made].
 double chance_decision_accuracy(const std::vector<int>& options_per_decision);

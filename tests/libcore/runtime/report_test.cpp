@@ -205,6 +205,40 @@ TEST(Report, RuntimeLinesCarryRatesLagAndSafety) {
             std::string::npos) << line;
 }
 
+TEST(Report, DecisionsPerPointAndThoseATimeOutLeftPendingAreInTheJsonAndTheRuntimeLines) {
+  DeployReport r = make("HistACT", "add_salt", 0.5, 0.5, {0.95, 0.5});  // trial 0: D1 right, D2 "stop"
+  TrialReport pending = r.trials[0];  // D1 right, then the clock ran out before D2
+  pending.decisions.pop_back();
+  pending.timed_out = true;
+  TrialReport right = r.trials[0];
+  right.decisions.back() = {2, "stop after one pour", true, 118};
+  r.trials = {r.trials[0], pending, right, right};
+  r.metrics.trials = 4;
+  const nlohmann::json j = r.to_json();
+  const nlohmann::json& d = j.at("decisions");
+  ASSERT_EQ(d.at("points").size(), 2u);
+  EXPECT_EQ(d.at("points")[0].at("made"), 4);
+  EXPECT_EQ(d.at("points")[0].at("correct"), 4);
+  EXPECT_EQ(d.at("points")[1].at("made"), 3);
+  EXPECT_EQ(d.at("points")[1].at("correct"), 2);
+  EXPECT_EQ(d.at("points")[1].at("wrong_choices").at("stop"), 1);
+  EXPECT_EQ(d.at("points")[1].at("pending_at_time_out"), 1);
+  EXPECT_DOUBLE_EQ(d.at("da_time_outs_wrong").get<double>(), 6.0 / 8.0);
+  const DeployReport back = DeployReport::from_json(j);  // recomputed from the trials
+  EXPECT_EQ(back.to_json(), j);
+  const std::string lines = format_runtime_lines({back});
+  EXPECT_NE(lines.find("decisions: D1 4/4, D2 2/3 (stop 1) right; 1 pending at a time-out (D2 1); "
+                       "DA with them counted wrong 75.0%"),
+            std::string::npos)
+      << lines;
+  r.trials = {right};  // nothing pending: no stricter DA to give
+  EXPECT_NE(format_runtime_lines({r}).find("decisions: D1 1/1, D2 1/1 right; 0 pending at a time-out\n"), std::string::npos);
+  nlohmann::json old = r.to_json();  // written before time-outs were recorded: nothing said of them
+  for (auto& trial : old.at("trials")) trial.erase("timed_out");
+  const std::string old_lines = format_runtime_lines({DeployReport::from_json(old)});
+  EXPECT_NE(old_lines.find("decisions: D1 1/1, D2 1/1 right\n"), std::string::npos) << old_lines;
+}
+
 TEST(Report, PlacementsAndDipsRoundTripAndAreSummedUpInTheRuntimeLines) {
   DeployReport r = make("HistACT", "three_scoop", 0.5, 0.9, {0.9, 0.5, 0.2});
   r.trials[0].placements = {{300, "shovel", "table", "candy_bin", sim::Vec3(0.03, -0.04, 0)},

@@ -54,6 +54,60 @@ TEST(Metrics, DecisionsAfterTheFirstMistakeDoNotCount) {
   EXPECT_DOUBLE_EQ(m.al, 0.0);
 }
 
+TrialDecisions decisions_of(const TrialResult& t) { return {t.num_decisions, t.decisions, t.timed_out}; }
+
+// Per point: made / right / the wrong choices, and the decision a time-out left pending.
+TEST(Metrics, DecisionsPerPointCountWhatEachTrialReachedAndWhatTheClockLeftPending) {
+  std::vector<TrialResult> trials;
+  for (int i = 0; i < 3; ++i) trials.push_back(trial(3, 3, true));   // D1-D3 right
+  trials.push_back(trial(3, 0, false));                                // D1 "wrong"
+  TrialResult stop = trial(3, 1, false);                               // D1 right, D2 "stop"
+  stop.decisions.back().choice = "stop";
+  trials.push_back(stop);
+  trials.push_back(stop);
+  TrialResult pending_d2 = trial(3, 1, false);                         // D1 right, then the clock
+  pending_d2.decisions.pop_back();
+  pending_d2.timed_out = true;
+  trials.push_back(pending_d2);
+  TrialResult pending_d1;                                               // nothing decided, then the clock
+  pending_d1.num_decisions = 3;
+  pending_d1.timed_out = true;
+  trials.push_back(pending_d1);
+  TrialResult wrong_then_clock = trial(3, 2, false);                   // D3 wrong: not pending
+  wrong_then_clock.timed_out = true;
+  trials.push_back(wrong_then_clock);
+  TrialResult done_then_clock = trial(3, 3, true);                     // all decided: nothing pending
+  done_then_clock.timed_out = true;
+  trials.push_back(done_then_clock);
+
+  std::vector<TrialDecisions> view;
+  for (const auto& t : trials) view.push_back(decisions_of(t));
+  const DecisionSummary s = summarize_decisions(view);
+  ASSERT_EQ(s.points.size(), 3u);
+  // D1: every trial but pending_d1 made it (9); one chose "wrong".
+  EXPECT_EQ(s.points[0].made, 9);
+  EXPECT_EQ(s.points[0].correct, 8);
+  EXPECT_EQ(s.points[0].wrong_choices, (std::map<std::string, int>{{"wrong", 1}}));
+  EXPECT_EQ(s.points[0].pending_at_time_out, 1);
+  // D2: the 3 + 1 successes, the two stops and wrong_then_clock made it; pending_d2 did not.
+  EXPECT_EQ(s.points[1].made, 7);
+  EXPECT_EQ(s.points[1].correct, 5);
+  EXPECT_EQ(s.points[1].wrong_choices, (std::map<std::string, int>{{"stop", 2}}));
+  EXPECT_EQ(s.points[1].pending_at_time_out, 1);
+  EXPECT_EQ(s.points[2].made, 5);
+  EXPECT_EQ(s.points[2].correct, 4);
+  EXPECT_EQ(s.points[2].pending_at_time_out, 0);
+  EXPECT_EQ(s.pending_at_time_out, 2);
+  // The sums are the report's own DA counts.
+  const Metrics m = compute_metrics(trials);
+  EXPECT_EQ(s.made, m.decisions_made);
+  EXPECT_EQ(s.correct, m.decisions_correct);
+  EXPECT_EQ(s.made, 21);
+  EXPECT_EQ(s.correct, 17);
+  EXPECT_DOUBLE_EQ(s.da_time_outs_wrong(), 17.0 / 23.0);
+  EXPECT_DOUBLE_EQ(summarize_decisions({}).da_time_outs_wrong(), 0.0);
+}
+
 TEST(Metrics, ChanceAccuracyOfUniformChoices) {
   EXPECT_DOUBLE_EQ(chance_decision_accuracy({2}), 0.5);
   EXPECT_NEAR(chance_decision_accuracy({3, 2}), 0.5 / (4.0 / 3.0), 1e-12);
