@@ -8,7 +8,7 @@
 # tracking -> print the comparison table (paper Table I layout). Plus ingest of the committed
 # real-format RISE sample.
 # The recipe (docs/results.md, "The main job"): 96x72 images, no random drop, batch 16, lr 5e-4, 4-px image
-# shifts; HistACT is deployed with the "hold" lag fill, which keeps the history's clock while the
+# shifts, start_fraction 0.25, and for HistACT a 3 cm SE(3) shift; HistACT is deployed with the "hold" lag fill, which keeps the history's clock while the
 # asynchronous tracker lags (docs/policies.md, "Tracker lag").
 # Env: HISTPOL_OUT (out/main-job), HISTPOL_TASK (add_salt), HISTPOL_DEMOS (50),
 #      HISTPOL_STEPS (8000), HISTPOL_TRIALS (20).
@@ -37,9 +37,14 @@ echo "== 3. track the task objects in 3D and score the tracks against ground tru
 echo "== 4. build the track dataset (cached observations, track histories, action chunks)"
 "$histpol" dataset "$out/store" --out "$out/dataset" --val-frac 0.1 --fit-workspace 0.05 \
   --image-width 96 --image-height 72
-echo '{"train": {"batch_size": 16, "lr": 5e-4, "image_shift_px": 4, "threads": 1}}' > "$out/train_config.json"
+# Both draw a quarter of each batch from the reach out of the ready pose (start_fraction). HistACT
+# also trains with the 3 cm SE(3) shift; ACT does not, since its image cannot move with the shift.
+echo '{"train": {"batch_size": 16, "lr": 5e-4, "image_shift_px": 4, "threads": 1, "start_fraction": 0.25}}' \
+  > "$out/train_config_act.json"
+echo '{"train": {"batch_size": 16, "lr": 5e-4, "image_shift_px": 4, "threads": 1, "start_fraction": 0.25,
+  "se3_augment": true, "se3_max_shift_m": 0.03, "se3_max_yaw_deg": 0}}' > "$out/train_config.json"
 echo "== 5. train HistACT (with point-track history) and ACT (without), one core each, $steps steps"
-"$histpol" train "$out/dataset" --policy act --no-drop --steps "$steps" --config "$out/train_config.json" \
+"$histpol" train "$out/dataset" --policy act --no-drop --steps "$steps" --config "$out/train_config_act.json" \
   --out "$out/run_act" --quiet > "$out/train_act.log" 2>&1 &
 act_pid=$!
 "$histpol" train "$out/dataset" --policy hist-act --no-drop --steps "$steps" --config "$out/train_config.json" \
