@@ -7,9 +7,10 @@
 # one core each) -> export both -> deploy both closed-loop on unseen seeds with asynchronous
 # tracking -> print the comparison table (paper Table I layout). Plus ingest of the committed
 # real-format RISE sample.
-# The recipe (docs/results.md, "The main job"): 96x72 images, no random drop, batch 16, lr 5e-4, 4-px image
-# shifts, start_fraction 0.25, and for HistACT a 3 cm SE(3) shift; HistACT is deployed with the "hold" lag fill, which keeps the history's clock while the
-# asynchronous tracker lags (docs/policies.md, "Tracker lag").
+# The recipe (docs/results.md, "The main job"): 96x72 images, no random drop, batch 16, lr 5e-4,
+# 4-px image shifts, start_fraction 0.25, and for HistACT a 3 cm SE(3) shift; HistACT is deployed
+# with the "hold" lag fill, which keeps the history's clock while the asynchronous tracker lags
+# (docs/policies.md, "Tracker lag").
 # Env: HISTPOL_OUT (out/main-job), HISTPOL_TASK (add_salt), HISTPOL_DEMOS (50),
 #      HISTPOL_STEPS (8000), HISTPOL_TRIALS (20).
 set -euo pipefail
