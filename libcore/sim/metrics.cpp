@@ -11,27 +11,23 @@ Metrics compute_metrics(const std::vector<TrialResult>& trials) {
   Metrics m;
   m.trials = static_cast<int>(trials.size());
   if (trials.empty()) return m;
-  int n_max = 0;
-  for (const auto& t : trials) n_max = std::max(n_max, t.num_decisions);
-  std::vector<int> passed(n_max, 0);
-  int successes = 0, leading_total = 0;
-  for (const auto& t : trials) {
-    if (t.success) ++successes;
-    int leading = 0;
-    for (const auto& d : t.decisions) {
-      if (d.index != leading + 1) break;  // out of order: stop scoring
-      ++m.decisions_made;
-      if (!d.correct) break;
-      ++m.decisions_correct;
-      ++leading;
-    }
-    for (int k = 0; k < leading && k < n_max; ++k) ++passed[k];
-    leading_total += leading;
+  std::vector<TrialDecisions> view;
+  view.reserve(trials.size());
+  for (const auto& t : trials) view.push_back({t.num_decisions, t.decisions, t.timed_out});
+  // A trial is right at Dk only if it made D1..Dk right in order, so the right ones at Dk are the
+  // trials that passed Dk: the accumulated SR, and summed over k, the leading lengths of AL.
+  const DecisionSummary d = summarize_decisions(view);
+  m.decisions_made = d.made;
+  m.decisions_correct = d.correct;
+  int leading_total = 0;
+  for (const DecisionPointTally& p : d.points) {
+    m.accumulated_sr.push_back(static_cast<double>(p.correct) / m.trials);
+    leading_total += p.correct;
   }
+  const auto successes = std::count_if(trials.begin(), trials.end(), [](const TrialResult& t) { return t.success; });
   m.sr = static_cast<double>(successes) / m.trials;
   m.da = m.decisions_made ? static_cast<double>(m.decisions_correct) / m.decisions_made : 0.0;
   m.al = static_cast<double>(leading_total) / m.trials;
-  for (int k = 0; k < n_max; ++k) m.accumulated_sr.push_back(static_cast<double>(passed[k]) / m.trials);
   return m;
 }
 
