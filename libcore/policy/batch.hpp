@@ -21,6 +21,9 @@ struct Batch {
   Tensor cloud;                        // [P_total, 6] xyz (base, m) + rgb (cloud policies)
   std::vector<int64_t> cloud_offsets;  // B + 1: sample b's points are rows [o[b], o[b+1])
   Tensor proprio;                      // [B, 10]
+  // [B] u8, 1 = that sample's image tokens are masked out of attention (train.image_dropout, a
+  // modality dropout); undefined: every sample sees its image, as at inference.
+  Tensor image_dropped;
   Tensor actions;                      // [B, H, 10] targets (empty at inference)
   // Tracks (history-aware policies): one row per (sample, object, point).
   Tensor track_patches;                // [B*N*K, n, 3P] displacement patches

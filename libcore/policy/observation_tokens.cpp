@@ -13,7 +13,7 @@ ObservationTokens::ObservationTokens(const PolicyConfig& c)
   if (c.uses_cloud()) {
     cloud_encoder = std::make_unique<CloudEncoder>(c);
     register_module("cloud_encoder", *cloud_encoder);
-  } else {
+  } else if (c.use_image) {
     image_encoder = std::make_unique<ImageEncoder>(c.image_width, c.image_height, c.cnn_channels, c.d_model);
     register_module("image_encoder", *image_encoder);
     if (c.wrist_camera) {
@@ -69,6 +69,20 @@ Var ObservationTokens::object_tokens(const Batch& b) const {
   return objects;
 }
 
+namespace {
+// The padding of the image tokens (every part after the proprioception's): all of a sample's
+// columns are 1 where image_dropped is, so the transformer attends to none of its image tokens.
+ag::Tensor image_padding(const ag::Tensor& image_dropped, const std::vector<Var>& parts) {
+  const int64_t B = image_dropped.size(0);
+  int64_t M = 0;
+  for (size_t i = 1; i < parts.size(); ++i) M += parts[i].size(1);
+  ag::Tensor out = ag::Tensor::zeros({B, M}, ag::DType::kU8);
+  for (int64_t i = 0; i < B; ++i)
+    if (image_dropped.data<uint8_t>()[i]) std::memset(out.data<uint8_t>() + i * M, 1, static_cast<size_t>(M));
+  return out;
+}
+}  // namespace
+
 Tokens ObservationTokens::forward(const Batch& b) const {
   const int64_t B = b.size;
   auto type = [&](int64_t id) { return ag::reshape(ag::slice(token_type.weight, 0, id, id + 1), {1, 1, config_.d_model}); };
@@ -79,14 +93,16 @@ Tokens ObservationTokens::forward(const Batch& b) const {
     auto [cells, padding] = cloud_encoder->forward(b.cloud, b.cloud_offsets);
     parts.push_back(cells + type(1));
     obs_padding = padding;
-  } else {
+  } else if (image_encoder) {
     parts.push_back(image_encoder->forward(Var(b.image)) + type(1));
     if (wrist_image_encoder) parts.push_back(wrist_image_encoder->forward(Var(b.wrist_image)) + type(1));
+    if (b.image_dropped.defined()) obs_padding = image_padding(b.image_dropped, parts);
   }
   if (track_encoder) parts.push_back(object_tokens(b) + type(2));
   Tokens out;
   out.tokens = ag::concat(parts, 1);
-  // The cloud cells are the only tokens that pad: after the proprioception, before the objects.
+  // Only observation tokens pad (cloud cells, dropped images): after the proprioception, before
+  // the objects.
   if (obs_padding.defined()) out.padding = widen_padding(obs_padding, 1, out.tokens.size(1) - 1 - obs_padding.size(1));
   return out;
 }

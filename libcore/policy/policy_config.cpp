@@ -21,6 +21,7 @@ nlohmann::json PolicyConfig::to_json() const {
           {"obs", obs},
           {"image_width", image_width},
           {"image_height", image_height},
+          {"use_image", use_image},
           {"wrist_camera", wrist_camera},
           {"num_objects", num_objects},
           {"points_per_object", points_per_object},
@@ -76,7 +77,7 @@ void reject_unknown(const nlohmann::json& j, const std::set<std::string>& known,
 
 PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string& where) {
   if (!j.is_object()) throw Error("a policy config must be a JSON object", in_file(where));
-  reject_unknown(j, {"policy", "horizon", "action_dim", "proprio_dim", "use_proprio", "obs", "image_width", "image_height", "wrist_camera", "num_objects",
+  reject_unknown(j, {"policy", "horizon", "action_dim", "proprio_dim", "use_proprio", "obs", "image_width", "image_height", "use_image", "wrist_camera", "num_objects",
                      "points_per_object", "d_model", "heads", "encoder_layers", "decoder_layers", "ffn", "dropout",
                      "cnn_channels", "act_latent_dim", "act_cvae_layers", "act_kl_weight", "act_latent_inference", "track", "diffusion_train_steps", "diffusion_inference_steps", "diffusion_hidden",
                      "cloud_voxel_m", "max_cloud_tokens"},
@@ -90,6 +91,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   read(j, "obs", c.obs, where);
   read(j, "image_width", c.image_width, where);
   read(j, "image_height", c.image_height, where);
+  read(j, "use_image", c.use_image, where);
   read(j, "wrist_camera", c.wrist_camera, where);
   read(j, "num_objects", c.num_objects, where);
   read(j, "points_per_object", c.points_per_object, where);
@@ -138,6 +140,10 @@ void PolicyConfig::validate(const std::string& where) const {
   if (uses_cloud() != (obs == "cloud"))
     fail("obs", "'" + obs + "' does not suit policy '" + policy + "' (rise/hist-rise need a cloud dataset, the others an image one)");
   if (wrist_camera && obs != "image") fail("wrist_camera", "adds a second image; it needs an image policy (not '" + policy + "')");
+  if (!use_image && obs != "image") fail("use_image", "applies to image policies (not '" + policy + "')");
+  if (!use_image && !uses_tracks())
+    fail("use_image", "false leaves the Markovian policy '" + policy + "' only the proprioception; use it with hist-act or hist-dp");
+  if (!use_image && wrist_camera) fail("use_image", "false drops the images, so it cannot go with wrist_camera (a dataset built with --wrist-camera)");
   if (obs == "image" && (image_width < 16 || image_height < 16)) fail("image_width", "must be >= 16");
   if (d_model < 8 || d_model % heads != 0) fail("d_model", "must be >= 8 and divisible by heads");
   if (encoder_layers < 1) fail("encoder_layers", "must be >= 1");

@@ -44,6 +44,11 @@ struct PolicyConfig {
   // Observation (fixed by the dataset).
   std::string obs = "image";
   int image_width = 128, image_height = 96;
+  // false (image policies with tracks): the sequence has no image tokens and the CNN never runs,
+  // so the policy acts on proprioception and the object tokens alone, which carry each tracked
+  // object's history and current 3D position. A diagnostic of what the image adds; the dataset
+  // still holds the images, so the same dataset trains both.
+  bool use_image = true;
   // A second image from the wrist camera, at the same size, through its own encoder (the paper's
   // 2D policies read it as an auxiliary input, Sec. IV-A). Set by datasets built with
   // --wrist-camera; configs from before it read as false.

@@ -89,6 +89,56 @@ TEST(Train, StartFractionDrawsTheReachFromTheReadyPose) {
   EXPECT_THROW(TrainConfig::from_json({{"start_frames", -1}}), Error);
 }
 
+// image_dropout masks that share of each batch's images, from its own stream, and a run without
+// the image (policy.use_image false) trains and saves no image encoder.
+TEST(Train, ImageDropoutMasksThatShareOfTheSamplesAndTheImagelessPolicyTrains) {
+  TrainConfig c;
+  EXPECT_FALSE(image_dropout_mask(c, 0, 64).defined()) << "0: no mask, as before the key";
+  c.image_dropout = 0.3;
+  int64_t dropped = 0, drawn = 0;
+  for (int64_t step = 0; step < 50; ++step) {
+    const ag::Tensor m = image_dropout_mask(c, step, 64);
+    ASSERT_EQ(m.shape(), (ag::Shape{64}));
+    for (int64_t i = 0; i < 64; ++i) dropped += m.data<uint8_t>()[i], ++drawn;
+  }
+  EXPECT_NEAR(static_cast<double>(dropped) / drawn, 0.3, 0.03);
+  EXPECT_EQ(image_dropout_mask(c, 7, 64).to_vector(), image_dropout_mask(c, 7, 64).to_vector()) << "a function of the step";
+  EXPECT_NE(image_dropout_mask(c, 7, 64).to_vector(), image_dropout_mask(c, 8, 64).to_vector());
+  EXPECT_EQ(TrainConfig::from_json({{"image_dropout", 0.5}}).image_dropout, 0.5);
+  EXPECT_THROW(TrainConfig::from_json({{"image_dropout", 1.0}}), Error);
+  EXPECT_THROW(TrainConfig::from_json({{"image_dropout", -0.1}}), Error);
+  policy::PolicyConfig rise;
+  rise.policy = "rise";
+  rise.obs = "cloud";
+  const auto warnings = config_warnings(rise, c);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("train.image_dropout has no effect"), std::string::npos) << warnings[0];
+  policy::PolicyConfig imageless;
+  imageless.use_image = false;
+  c.image_shift_px = 4;
+  const auto unused = config_warnings(imageless, c);
+  ASSERT_EQ(unused.size(), 2u);
+  EXPECT_NE(unused[0].find("train.image_dropout has no effect on a policy with policy.use_image false"), std::string::npos) << unused[0];
+  EXPECT_NE(unused[1].find("train.image_shift_px"), std::string::npos) << unused[1];
+
+  TrainOptions o = tiny_run("imageless");
+  o.train.steps = 20;
+  o.policy_overrides["use_image"] = false;
+  const TrainSummary s = run_training(o);
+  EXPECT_EQ(s.steps, 20);
+  EXPECT_FALSE(s.config.use_image);
+  const std::string weights = read_file(o.out / "model.safetensors");
+  EXPECT_EQ(weights.find("image_encoder"), std::string::npos) << "no CNN weights";
+  EXPECT_NE(weights.find("track_encoder"), std::string::npos);
+
+  TrainOptions dropping = tiny_run("image_dropout");
+  dropping.train.steps = 20;
+  dropping.train.image_dropout = 0.5;
+  EXPECT_EQ(run_training(dropping).steps, 20);
+  const auto config = nlohmann::json::parse(read_file(dropping.out / "config.json"));
+  EXPECT_EQ(config["train"]["image_dropout"], 0.5);
+}
+
 TEST(Train, ResumeAfterInterruptionIsBitIdentical) {
   TrainOptions full = tiny_run("full");
   full.train.steps = 30;

@@ -47,7 +47,8 @@ nlohmann::json TrainConfig::to_json() const {
           {"se3_warp_image", se3_warp_image},
           {"image_shift_px", image_shift_px},
           {"start_fraction", start_fraction},
-          {"start_frames", start_frames}};
+          {"start_frames", start_frames},
+          {"image_dropout", image_dropout}};
 }
 
 TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& where) {
@@ -85,6 +86,7 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   get("image_shift_px", c.image_shift_px);
   get("start_fraction", c.start_fraction);
   get("start_frames", c.start_frames);
+  get("image_dropout", c.image_dropout);
   auto fail = [&](const std::string& key, const std::string& why) {
     throw Error("training config key '" + key + "' " + why, ErrorContext{where, {}, "train." + key, {}});
   };
@@ -101,6 +103,9 @@ TrainConfig TrainConfig::from_json(const nlohmann::json& j, const std::string& w
   if (c.ema_decay < 0 || c.ema_decay >= 1) fail("ema_decay", "must be in [0, 1)");
   if (!(c.start_fraction >= 0 && c.start_fraction <= 1)) fail("start_fraction", "must be in 0..1");
   if (c.start_frames < 0) fail("start_frames", "must be >= 0 (0: the horizon)");
+  if (!(c.image_dropout >= 0 && c.image_dropout < 1))
+    fail("image_dropout", "must be in [0, 1): at 1 the policy would never see the image it deploys with (set policy.use_image "
+                          "to false for a policy without one)");
   return c;
 }
 
@@ -237,6 +242,15 @@ std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const T
   return samples;
 }
 
+ag::Tensor image_dropout_mask(const TrainConfig& c, int64_t step, int64_t batch_size) {
+  if (c.image_dropout <= 0) return {};
+  std::mt19937_64 rng(step_seed(c.seed, step, 5));
+  ag::Tensor mask = ag::Tensor::zeros({batch_size}, ag::DType::kU8);
+  for (int64_t i = 0; i < batch_size; ++i)
+    mask.data<uint8_t>()[i] = std::uniform_real_distribution<double>(0, 1)(rng) < c.image_dropout ? 1 : 0;
+  return mask;
+}
+
 std::vector<std::string> config_warnings(const policy::PolicyConfig& policy, const TrainConfig& train) {
   std::vector<std::string> out;
   if (policy.wrist_camera && train.se3_augment)
@@ -255,6 +269,13 @@ std::vector<std::string> config_warnings(const policy::PolicyConfig& policy, con
     out.push_back("train.se3_augment shifts the actions of the Markovian image policy " + policy.policy +
                   " while its image stays put, and it has no tracks to learn the shift from (docs/policies.md, "
                   "\"Augmentation\"); set train.se3_warp_image to true or train.se3_augment to false");
+  if (train.image_dropout > 0 && policy.uses_cloud())
+    out.push_back("train.image_dropout has no effect on the point-cloud policy " + policy.policy + "; remove it from the config");
+  if (!policy.use_image)
+    for (const auto& [key, set] : {std::pair<const char*, bool>{"image_dropout", train.image_dropout > 0},
+                                   {"image_shift_px", train.image_shift_px > 0},
+                                   {"se3_warp_image", train.se3_warp_image}})
+      if (set) out.push_back(std::string("train.") + key + " has no effect on a policy with policy.use_image false; remove it from the config");
   return out;
 }
 
@@ -338,6 +359,7 @@ TrainSummary run_training(const TrainOptions& o) {
     const int64_t step = state.step;
     policy::Batch batch = policy::collate(draw_batch(ds, tc, starts, step), pc, true);
     batch.seed = step_seed(tc.seed, step, 2);
+    if (!pc.uses_cloud() && pc.use_image) batch.image_dropped = image_dropout_mask(tc, step, batch.size);
     ag::manual_seed(step_seed(tc.seed, step, 4));  // dropout masks
     adam.set_lr(optim::cosine_with_warmup(step, tc.lr, tc.warmup_steps, tc.steps, tc.min_lr));
     flat.zero_grad();

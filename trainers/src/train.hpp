@@ -17,6 +17,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "libcore/autograd/tensor.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/policy/policy_config.hpp"
 
@@ -55,6 +56,11 @@ struct TrainConfig {
   // start"), yet they are 1 in 10-20 of its samples.
   double start_fraction = 0;
   int start_frames = 0;                // 0: the horizon
+  // Image policies: the probability that a training sample's image tokens are masked out of
+  // attention (modality dropout). Those samples must act on proprioception and the object
+  // tokens, whose 3D positions generalise across layouts where 45 images do not (swap_hard).
+  // Inference always sees the image. Drawn from its own stream, so 0 leaves runs unchanged.
+  double image_dropout = 0;
 
   nlohmann::json to_json() const;
   static TrainConfig from_json(const nlohmann::json& j, const std::string& where = "");
@@ -68,6 +74,10 @@ std::vector<int64_t> start_samples(const dataset::TrackDataset& ds, const TrainC
 // which is what makes --resume bit-identical.
 std::vector<dataset::Sample> draw_batch(const dataset::TrackDataset& ds, const TrainConfig& c, const std::vector<int64_t>& starts,
                                         int64_t step);
+
+// The [B] u8 image_dropped mask of `step`'s batch (1 with probability image_dropout), or an
+// undefined tensor when image_dropout is 0. A function of (config, step) only, like draw_batch.
+ag::Tensor image_dropout_mask(const TrainConfig& c, int64_t step, int64_t batch_size);
 
 struct TrainOptions {
   std::filesystem::path dataset;
