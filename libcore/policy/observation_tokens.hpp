@@ -2,8 +2,9 @@
 //   [proprioception] + [observation tokens: image grid (then the wrist image's grid, with
 //   config.wrist_camera) or point-cloud cells] + [N object tokens]
 // each with a token-type embedding. Without config.use_image the image grid is left out; with a
-// batch's image_dropped, that sample's image tokens are padding (masked from attention). The object tokens exist only for the history-aware
-// policies (hist-*); the baselines get the same sequence without them.
+// batch's image_dropped, that sample's image tokens are padding (masked from attention). The
+// object tokens exist only for the history-aware policies (hist-*); the baselines get the same
+// sequence without them.
 #pragma once
 
 #include <memory>
