@@ -22,7 +22,8 @@ struct Batch {
   std::vector<int64_t> cloud_offsets;  // B + 1: sample b's points are rows [o[b], o[b+1])
   Tensor proprio;                      // [B, 10]
   // [B] u8, 1 = that sample's image tokens are masked out of attention (train.image_dropout, a
-  // modality dropout); undefined: every sample sees its image, as at inference.
+  // modality dropout); undefined: every sample sees its image, as at inference. Policies without
+  // an image encoder (cloud, policy.use_image false) ignore it.
   Tensor image_dropped;
   Tensor actions;                      // [B, H, 10] targets (empty at inference)
   // Tracks (history-aware policies): one row per (sample, object, point).

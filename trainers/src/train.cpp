@@ -359,7 +359,7 @@ TrainSummary run_training(const TrainOptions& o) {
     const int64_t step = state.step;
     policy::Batch batch = policy::collate(draw_batch(ds, tc, starts, step), pc, true);
     batch.seed = step_seed(tc.seed, step, 2);
-    if (!pc.uses_cloud() && pc.use_image) batch.image_dropped = image_dropout_mask(tc, step, batch.size);
+    batch.image_dropped = image_dropout_mask(tc, step, batch.size);  // policies without an image ignore it
     ag::manual_seed(step_seed(tc.seed, step, 4));  // dropout masks
     adam.set_lr(optim::cosine_with_warmup(step, tc.lr, tc.warmup_steps, tc.steps, tc.min_lr));
     flat.zero_grad();
