@@ -4,6 +4,7 @@ add_library(histpol_policy
   policy_config.cpp
   batch.cpp
   track_encoder.cpp
+  object_shape_encoder.cpp
   image_encoder.cpp
   cloud_encoder.cpp
   observation_tokens.cpp

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "libcore/base/error.hpp"
+#include "libcore/policy/object_shape_encoder.hpp"
 
 namespace histpol::policy {
 
@@ -42,7 +43,7 @@ void check_sample(const dataset::Sample& s, const PolicyConfig& c) {
            std::to_string(c.num_objects) + " x " + std::to_string(c.points_per_object));
     if (s.history < 1 || s.tracks.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * s.history * 3)
       fail("track history is empty or has the wrong size");
-    if (c.track.object_position && s.track_position.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * 3)
+    if ((c.track.object_position || c.track.object_shape) && s.track_position.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * 3)
       fail("track positions missing");
   }
 }
@@ -122,6 +123,7 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
   b.track_patches = Tensor::zeros({rows, n_max, 3 * P});
   b.track_mask = Tensor::full({rows, n_max}, 1.0, ag::DType::kU8);
   b.object_position = Tensor::zeros({B, N, 3});
+  if (c.track.object_shape) b.object_points = Tensor::empty({B, N, K, 3});
   std::vector<float> rebased, held;
   for (int64_t i = 0; i < B; ++i) {
     const auto& s = samples[i];
@@ -143,11 +145,19 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
       patchify_track(xyz, frames, P, b.track_patches.data<float>() + row * n_max * 3 * P);
       std::fill_n(b.track_mask.data<uint8_t>() + row * n_max, n, uint8_t{0});
     }
-    if (c.track.object_position)
+    if (c.track.object_position || c.track.object_shape)
       for (int o = 0; o < N; ++o)
         for (int k = 0; k < K; ++k)
           for (int a = 0; a < 3; ++a)
             b.object_position.data<float>()[(i * N + o) * 3 + a] += s.track_position[(static_cast<size_t>(o) * K + k) * 3 + a] / K;
+    if (c.track.object_shape)
+      for (int o = 0; o < N; ++o)
+        for (int k = 0; k < K; ++k)
+          for (int a = 0; a < 3; ++a) {
+            const float mean = b.object_position.data<float>()[(i * N + o) * 3 + a];
+            const float point = s.track_position[(static_cast<size_t>(o) * K + k) * 3 + a];
+            b.object_points.data<float>()[((i * N + o) * K + k) * 3 + a] = static_cast<float>((point - mean) * kObjectShapeScale);
+          }
   }
   return b;
 }

@@ -30,6 +30,9 @@ struct Batch {
   Tensor track_patches;                // [B*N*K, n, 3P] displacement patches
   Tensor track_mask;                   // [B*N*K, n] u8, 1 = padding patch
   Tensor object_position;              // [B, N, 3] the object's current position, in [-1, 1]
+  // [B, N, K, 3] each point's current position minus its object's (normalised units, times
+  // kObjectShapeScale): the object's shape and orientation now (track.object_shape only).
+  Tensor object_points;
   // Track tokens computed elsewhere (the deploy runtime's streaming encoder, track_stream.hpp);
   // when defined, the policy uses them instead of encoding track_patches.
   Tensor track_tokens;                 // [B*N*K, track.dim]

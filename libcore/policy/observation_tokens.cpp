@@ -34,6 +34,10 @@ ObservationTokens::ObservationTokens(const PolicyConfig& c)
       object_identity = std::make_unique<nn::Embedding>(c.num_objects, c.d_model);
       register_module("object_identity", *object_identity);
     }
+    if (c.track.object_shape) {
+      object_shape = std::make_unique<ObjectShapeEncoder>(c.track.dim, c.d_model);
+      register_module("object_shape", *object_shape);
+    }
   }
   register_module("token_type", token_type);
 }
@@ -66,6 +70,7 @@ Var ObservationTokens::object_tokens(const Batch& b) const {
   if (object_pos && config_.track.object_position_encoding == "sinusoidal")
     objects = objects + Var(object_position_encoding(b.object_position, config_.d_model));
   if (object_identity) objects = objects + ag::reshape(object_identity->weight, {1, N, config_.d_model});
+  if (object_shape) objects = objects + object_shape->forward(Var(b.object_points));
   return objects;
 }
 

@@ -13,6 +13,7 @@
 #include "libcore/policy/batch.hpp"
 #include "libcore/policy/cloud_encoder.hpp"
 #include "libcore/policy/image_encoder.hpp"
+#include "libcore/policy/object_shape_encoder.hpp"
 #include "libcore/policy/track_encoder.hpp"
 
 namespace histpol::policy {
@@ -54,6 +55,7 @@ class ObservationTokens : public nn::Module {
   std::unique_ptr<TrackEncoder> track_encoder;
   std::unique_ptr<nn::Linear> track_proj, object_pos;
   std::unique_ptr<nn::Embedding> object_identity;  // one row per object slot (track.object_identity)
+  std::unique_ptr<ObjectShapeEncoder> object_shape;  // track.object_shape
   nn::Embedding token_type;  // 0 proprioception, 1 observation, 2 object
 
  private:

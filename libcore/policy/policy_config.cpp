@@ -45,6 +45,7 @@ nlohmann::json PolicyConfig::to_json() const {
             {"object_position", track.object_position},
             {"object_position_encoding", track.object_position_encoding},
             {"object_identity", track.object_identity},
+            {"object_shape", track.object_shape},
             {"lag_fill", track.lag_fill}}},
           {"diffusion_train_steps", diffusion_train_steps},
           {"diffusion_inference_steps", diffusion_inference_steps},
@@ -114,7 +115,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   if (j.contains("track")) {
     const auto& t = j.at("track");
     if (!t.is_object()) throw Error("config key 'track' must be an object", ErrorContext{where, {}, "track", {}});
-    reject_unknown(t, {"patch", "dim", "heads", "ffn", "history_window", "object_position", "object_position_encoding", "object_identity", "lag_fill"},
+    reject_unknown(t, {"patch", "dim", "heads", "ffn", "history_window", "object_position", "object_position_encoding", "object_identity", "object_shape", "lag_fill"},
                    where, "track.");
     read(t, "patch", c.track.patch, where, "track.");
     read(t, "dim", c.track.dim, where, "track.");
@@ -124,6 +125,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
     read(t, "object_position", c.track.object_position, where, "track.");
     read(t, "object_position_encoding", c.track.object_position_encoding, where, "track.");
     read(t, "object_identity", c.track.object_identity, where, "track.");
+    read(t, "object_shape", c.track.object_shape, where, "track.");
     read(t, "lag_fill", c.track.lag_fill, where, "track.");
   }
   c.validate(where);

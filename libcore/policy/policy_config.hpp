@@ -24,6 +24,11 @@ struct TrackEncoderConfig {
   // names one object everywhere. Off, the tokens are told apart by their content alone, as in the
   // reference; on swap_hard a toy's token then differs from its coaster's by height only.
   bool object_identity = false;
+  // Add a PointNet feature of the object's K points at the last history frame, each relative to
+  // their mean (object_shape_encoder.hpp): how the object stands now (its yaw, its outline),
+  // which neither the track tokens (relative to each track's first position) nor the mean
+  // position carry. Off by default, as in the paper.
+  bool object_shape = false;
   // The newest frames a lagging tracker has not delivered (and random drop removes in training):
   //   "truncate"  the history ends at the last tracked frame (the paper's and reference's random
   //               drop, 2.4), so its length no longer says how long the episode has run;
