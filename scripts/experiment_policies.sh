@@ -24,6 +24,11 @@
 #        frames for the slow-tracker rows of Result 2, default 8), IMAGE (cached image size WxH,
 #        default 128x96), BATCH (batch size, default 32). The main job's faster recipe
 #        (docs/results.md, "The main job") is IMAGE=96x72 BATCH=16.
+#        POINTS (tracked points per object, default 5) and SAMPLING (random | farthest, default
+#        random) go to histpol track; NO_IMAGE=1 trains the history-aware image policies without
+#        the image (policy.use_image false) and SHAPE=1 with track.object_shape. swap_hard's best
+#        50-demonstration run: TASKS=swap_hard STEPS=16000 SE3=0.03 START=0.25 NO_IMAGE=1 POINTS=10
+#        SAMPLING=farthest POLICIES="hist_act hist_act_nodrop" TRIALS=100.
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
 # training wall times to OUT/<task>/train_times.txt.
 set -euo pipefail
@@ -45,6 +50,13 @@ policies=${POLICIES:-"act hist_act hist_act_nodrop hist_act_oracle"}
 latency=${LATENCY:-8}
 image=${IMAGE:-128x96}
 batch=${BATCH:-32}
+points=${POINTS:-5}
+sampling=${SAMPLING:-random}
+policy_keys=()
+[ "${NO_IMAGE:-0}" = 1 ] && policy_keys+=('"use_image": false')
+[ "${SHAPE:-0}" = 1 ] && policy_keys+=('"track": {"object_shape": true}')
+# The history-aware image policies' "policy" block (empty without NO_IMAGE and SHAPE).
+hist_policy=$(IFS=,; [ ${#policy_keys[@]} -gt 0 ] && printf '"policy": {%s}, ' "${policy_keys[*]}" || true)
 image_flags="--image-width ${image%x*} --image-height ${image#*x}"
 fit_m=${FIT-0.05}
 fit=${fit_m:+--fit-workspace $fit_m}
@@ -61,7 +73,7 @@ for task in $tasks; do
     rm -rf "$d/rec" "$d/store"
     "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --out "$d/rec" --quiet
     "$histpol" ingest "$d/rec" --out "$d/store" --quiet
-    "$histpol" track "$d/store" --quiet
+    "$histpol" track "$d/store" -K "$points" --sampling "$sampling" --quiet
     "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 $fit $image_flags --quiet
   fi
   if [ ! -f "$d/ds_oracle/dataset.json" ]; then
@@ -80,7 +92,7 @@ for task in $tasks; do
   hist_extra=
   [ "$se3" != 0 ] && hist_extra+=$(printf ', "se3_augment": true, "se3_max_shift_m": %s, "se3_max_yaw_deg": 0, "se3_warp_image": %s' "$se3" "$warp")
   [ "$start_fraction" != 0 ] && hist_extra+=$(printf ', "start_fraction": %s' "$start_fraction")
-  printf '{"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s%s}}\n' "$lr" "$shift_px" "$batch" "$hist_extra" \
+  printf '{%s"train": {"lr": %s, "image_shift_px": %s, "batch_size": %s%s}}\n' "$hist_policy" "$lr" "$shift_px" "$batch" "$hist_extra" \
     > "$d/train_config.json"
   printf '{"train": {"lr": %s, "batch_size": %s}}\n' "$lr" "$batch" > "$d/train_config_cloud.json"
   train() {  # name, dataset, config, extra flags...
