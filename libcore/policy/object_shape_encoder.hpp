@@ -11,7 +11,6 @@
 #pragma once
 
 #include "libcore/nn/layers.hpp"
-#include "libcore/policy/policy_config.hpp"
 
 namespace histpol::policy {
 
