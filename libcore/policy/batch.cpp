@@ -43,7 +43,7 @@ void check_sample(const dataset::Sample& s, const PolicyConfig& c) {
            std::to_string(c.num_objects) + " x " + std::to_string(c.points_per_object));
     if (s.history < 1 || s.tracks.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * s.history * 3)
       fail("track history is empty or has the wrong size");
-    if ((c.track.object_position || c.track.object_shape) && s.track_position.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * 3)
+    if (c.track.reads_positions() && s.track_position.size() != static_cast<size_t>(s.num_objects) * s.points_per_object * 3)
       fail("track positions missing");
   }
 }
@@ -145,7 +145,7 @@ Batch collate(const std::vector<dataset::Sample>& samples, const PolicyConfig& c
       patchify_track(xyz, frames, P, b.track_patches.data<float>() + row * n_max * 3 * P);
       std::fill_n(b.track_mask.data<uint8_t>() + row * n_max, n, uint8_t{0});
     }
-    if (c.track.object_position || c.track.object_shape)
+    if (c.track.reads_positions())
       for (int o = 0; o < N; ++o)
         for (int k = 0; k < K; ++k)
           for (int a = 0; a < 3; ++a)

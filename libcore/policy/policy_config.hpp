@@ -29,6 +29,8 @@ struct TrackEncoderConfig {
   // which neither the track tokens (relative to each track's first position) nor the mean
   // position carry. Off by default, as in the paper.
   bool object_shape = false;
+  // Whether the batch needs each point's current position (sample.track_position).
+  bool reads_positions() const { return object_position || object_shape; }
   // The newest frames a lagging tracker has not delivered (and random drop removes in training):
   //   "truncate"  the history ends at the last tracked frame (the paper's and reference's random
   //               drop, 2.4), so its length no longer says how long the episode has run;
