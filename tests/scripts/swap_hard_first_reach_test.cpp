@@ -53,7 +53,11 @@ DeployReport swap_report() {
   TrialReport d = c;
   d.grasp_attempts = {attempt("toy_1", {0, 0, 0}, 0.0, true)};
   TrialReport never = trial({0.30, 0.10, 0}, {0.30, -0.20, 0});  // margin 0.30, never closed
-  r.trials = {a, b, c, d, never};
+  // Margin 0.01 (0.20 against 0.21) with the toys at right angles seen from the corner: the unit
+  // vectors differ by (1, -1), so a shift of 0.01 / 2 flips the rule. Grasped dead centre.
+  TrialReport e = trial({0.30, -0.10, 0}, {0.51, -0.30, 0});
+  e.grasp_attempts = {attempt("toy_0", {0, 0, 0}, 0.0, true)};
+  r.trials = {a, b, c, d, never, e};
   return r;
 }
 
@@ -62,10 +66,24 @@ TEST(SwapHardFirstReach, TabulatesTheFirstAttemptByMargin) {
   write_report(path, swap_report());
   const test::CommandResult r = run_script(path);
   ASSERT_EQ(r.code, 0) << r.err << "\n(jq is installed by scripts/install-deps.sh)";
-  EXPECT_NE(r.out.find("| 0–0.1 | 2 | 1 (50 %) | 1 | – |"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| 0–0.1 | 3 | 2 (67 %) | 2 | 1: +0 ± 0 mm |"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("| 0.1–0.15 | 0 | 0 (0 %) | 0 | – |"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("| 0.15–0.2 | 1 | 0 (0 %) | 1 | 1: +20 ± 0 mm |"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("| 0.25–1 | 2 | 1 (50 %) | 1 | 1: -10 ± 0 mm |"), std::string::npos) << r.out;
+}
+
+// The second table: which layouts the training shift can flip. Toys on one bearing from the
+// corner (a, b, never) keep their margin under any shift; c and d (unit vectors (0, 1) and
+// (0.6, 0.8)) flip at 0.05 / 0.8 = 0.0625; e at 0.005.
+TEST(SwapHardFirstReach, TabulatesTheFirstAttemptByTheShiftThatFlipsTheRule) {
+  const fs::path path = test::scratch_path("first_reach_flip.json");
+  write_report(path, swap_report());
+  const test::CommandResult r = run_script(path);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("| 0–0.01 | 1 | 1 (100 %) | 1 |\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| 0.01–0.02 | 0 | 0 (0 %) | 0 |\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| 0.05–0.1 | 2 | 1 (50 %) | 1 |\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("| ≥ 0.1 or none | 3 | 1 (33 %) | 2 |\n"), std::string::npos) << r.out;
 }
 
 TEST(SwapHardFirstReach, RefusesOtherTasksAndReportsWithoutALayout) {
