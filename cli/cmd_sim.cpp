@@ -107,6 +107,10 @@ void register_sim(CLI::App& root, CommandList& commands) {
                   "Approach each pick from up to this far beside the object and correct on the way down (0: straight down)")
       ->check(CLI::Range(0.0, 60.0))
       ->capture_default_str();
+  rec->add_option("--regrasp-probability", a->record.regrasp_probability,
+                  "Each pick first closes 30-45 mm beside the object with this probability, then opens and takes it (0: never)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   rec->add_flag("!--no-ground-truth", a->record.ground_truth, "Skip the ground_truth/ folder");
   rec->add_flag("--quiet", a->quiet, "No progress bar");
   rec->add_flag("--json", a->json, "Print the summary as JSON");

@@ -10,6 +10,10 @@ namespace {
 
 constexpr double kApproachHeight = 0.10;
 constexpr double kOpenMargin = 0.03;
+// A fumbled pick closes this far beside the grasp point. At 30 mm or more the point is outside
+// GraspBox (+-20 mm across the palm, +-15 mm along the fingers) in every direction.
+constexpr double kMissMin = 0.030, kMissMax = 0.045;
+constexpr double kMissLift = 0.04;  // how far it lifts before it sees the fingers are empty
 
 Pose lifted(const Pose& p, double dz) {
   Pose q = p;
@@ -90,9 +94,24 @@ void Expert::compile(const Skill& sk, const World& w) {
         const double angle = rng_.uniform(0.0, 2 * M_PI);
         approach.translation() += Vec3(r * std::cos(angle), r * std::sin(angle), 0);
       }
-      move_to(approach, open, 0.7);
+      const double closed = std::max(0.0, o.shape.grasp_width - 0.01);
+      if (opts_.regrasp_probability > 0 && rng_.uniform() < opts_.regrasp_probability) {  // no draw otherwise
+        const double r = rng_.uniform(kMissMin, kMissMax), angle = rng_.uniform(0.0, 2 * M_PI);
+        Pose miss = grasp;
+        miss.translation() += Vec3(r * std::cos(angle), r * std::sin(angle), 0);
+        move_to(lifted(miss, kApproachHeight), open, 0.7);
+        move_to(miss, open, 0.6, false);
+        set_width(closed, 0.4);  // the same closing as a grasp: only what follows tells them apart
+        wait(0.1);
+        move_to(lifted(miss, kMissLift), cmd_width_, 0.4, false);
+        wait(0.2);
+        set_width(open, 0.3);
+        move_to(lifted(grasp, kMissLift), open, 0.5);
+      } else {
+        move_to(approach, open, 0.7);
+      }
       move_to(grasp, open, 0.6, false);
-      set_width(std::max(0.0, o.shape.grasp_width - 0.01), 0.4);
+      set_width(closed, 0.4);
       wait(0.1);
       move_to(lifted(grasp, 0.12), cmd_width_, 0.6);
       break;

@@ -37,6 +37,14 @@ struct ExpertOptions {
   // et al. 2017; its effect here: docs/results.md). 0: straight down from above the grasp point,
   // no draw.
   double approach_offset_m = 0.0;
+  // With this probability a pick first closes beside the object, 30-45 mm off in a random
+  // direction (outside the grasp box whichever way), lifts 4 cm holding nothing, opens, moves
+  // over and takes the object as usual: the recovery from a missed grasp that a learned policy
+  // needs and perfect demonstrations never show (docs/sim.md, "Missed grasps"). A policy
+  // regressing the chunk with L1 follows the median, so a minority of fumbled approaches does
+  // not move its first reach, while what follows an empty closing is shown every time. 0: no
+  // draw, demos stay as they were.
+  double regrasp_probability = 0.0;
 };
 
 class Expert {

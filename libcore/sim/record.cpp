@@ -49,6 +49,7 @@ EpisodeSummary record_episode(const RecordOptions& o, int k, const std::string& 
   eo.random_decisions = o.random_decisions;
   eo.handle_grasp_spread_m = o.handle_grasp_spread_m;
   eo.approach_offset_m = o.approach_offset_m;
+  eo.regrasp_probability = o.regrasp_probability;
   Expert expert = env.make_expert(eo);
 
   StagedDirectory staged(o.out / "train" / es.name);

@@ -253,6 +253,47 @@ TEST(Tasks, AnExpertApproachingFromBesideTheToyCorrectsOnTheWayDown) {
   }
   EXPECT_GT(widest, 0.012);  // the approaches did come from beside the toys
 }
+// With regrasp_probability 1 every pick of the swap first closes beside its toy and takes
+// nothing, then takes the toy: the attempts alternate miss, grasp, with each miss 30-45 mm off
+// across the table and the grasp that follows on the same toy. The swap still succeeds. With a
+// probability of one half some picks fumble and some do not.
+TEST(Tasks, AnExpertThatMissesAGraspOpensAndTakesTheToy) {
+  SimOptions o;
+  o.task = "swap_hard";
+  for (uint64_t seed = 0; seed < 3; ++seed) {
+    SimEnv env(o);
+    ExpertOptions eo;
+    eo.regrasp_probability = 1.0;
+    const TrialResult r = testing::run_expert(env, seed, eo);
+    EXPECT_TRUE(r.success) << "seed " << seed;
+    ASSERT_EQ(r.grasp_attempts.size(), 6u) << "seed " << seed;  // three picks, each missed once
+    for (size_t k = 0; k < r.grasp_attempts.size(); k += 2) {
+      const GraspAttempt& miss = r.grasp_attempts[k];
+      const GraspAttempt& grasp = r.grasp_attempts[k + 1];
+      EXPECT_FALSE(miss.grasped) << "seed " << seed << " pick " << k / 2;
+      EXPECT_TRUE(grasp.grasped) << "seed " << seed << " pick " << k / 2;
+      EXPECT_EQ(miss.object_name, grasp.object_name) << "seed " << seed << " pick " << k / 2;
+      const double beside = miss.offset_base_m.head<2>().norm();
+      EXPECT_GT(beside, 0.029) << "seed " << seed << " pick " << k / 2;  // 30-45 mm, plus drift
+      EXPECT_LT(beside, 0.046) << "seed " << seed << " pick " << k / 2;
+      EXPECT_LT(std::abs(miss.offset_tcp_m.z()), 0.005) << "at grasp height, seed " << seed;
+      EXPECT_GT(grasp.frame, miss.frame + 10);  // lift, open, move over, come down: > 1 s at 10 Hz
+    }
+  }
+  int fumbles = 0, picks = 0;
+  for (uint64_t seed = 0; seed < 4; ++seed) {
+    SimEnv env(o);
+    ExpertOptions eo;
+    eo.regrasp_probability = 0.5;
+    const TrialResult r = testing::run_expert(env, seed, eo);
+    EXPECT_TRUE(r.success) << "seed " << seed;
+    for (const GraspAttempt& g : r.grasp_attempts) (g.grasped ? picks : fumbles) += 1;
+  }
+  EXPECT_EQ(picks, 12);
+  EXPECT_GT(fumbles, 0);
+  EXPECT_LT(fumbles, picks);
+}
+
 TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
 
 }  // namespace
