@@ -28,7 +28,9 @@
 #        random) go to histpol track; NO_IMAGE=1 trains the history-aware image policies without
 #        the image (policy.use_image false) and SHAPE=1 with track.object_shape. swap_hard's best
 #        50-demonstration run: TASKS=swap_hard STEPS=16000 SE3=0.03 START=0.25 NO_IMAGE=1 POINTS=10
-#        SAMPLING=farthest POLICIES="hist_act hist_act_nodrop" TRIALS=100.
+#        SAMPLING=farthest POLICIES="hist_act hist_act_nodrop" TRIALS=100. REGRASP (sim record
+#        --regrasp-probability: the share of the expert's picks that first miss beside the object,
+#        then open and take it; default 0).
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
 # training wall times to OUT/<task>/train_times.txt.
 set -euo pipefail
@@ -52,6 +54,7 @@ image=${IMAGE:-128x96}
 batch=${BATCH:-32}
 points=${POINTS:-5}
 sampling=${SAMPLING:-random}
+regrasp=${REGRASP:-0}
 policy_keys=()
 [ "${NO_IMAGE:-0}" = 1 ] && policy_keys+=('"use_image": false')
 [ "${SHAPE:-0}" = 1 ] && policy_keys+=('"track": {"object_shape": true}')
@@ -71,7 +74,7 @@ for task in $tasks; do
   echo "== $task: $demos demonstrations"
   if [ ! -f "$d/ds/dataset.json" ]; then
     rm -rf "$d/rec" "$d/store"
-    "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --out "$d/rec" --quiet
+    "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --regrasp-probability "$regrasp" --out "$d/rec" --quiet
     "$histpol" ingest "$d/rec" --out "$d/store" --quiet
     "$histpol" track "$d/store" -K "$points" --sampling "$sampling" --quiet
     "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 $fit $image_flags --quiet
