@@ -65,6 +65,8 @@ int run_record(SimArgs& a) {
 }
 
 int run_view(SimArgs& a) {
+  a.view.handle_grasp_spread_m = a.handle_grasp_spread_mm / 1000.0;
+  a.view.approach_offset_m = a.approach_offset_mm / 1000.0;
   const sim::ViewSummary s = sim::render_view(a.view);
   std::printf("sim view (%s, seed %llu): %d frames (%d pre-loaded) -> %s [%s]; success %s\n", a.view.task.c_str(),
               static_cast<unsigned long long>(a.view.seed), s.frames, s.preload_frames, a.view.out.string().c_str(),
@@ -122,6 +124,11 @@ void register_sim(CLI::App& root, CommandList& commands) {
   view->add_option("--out", a->view.out, "Output file: *.mp4 / *.avi for video, else a PNG strip")->required();
   view->add_option("--frames", a->view.strip_frames, "Frames in the PNG strip")->check(CLI::Range(1, 64))->capture_default_str();
   view->add_flag("--random-decisions", a->view.random_decisions, "Choose uniformly at decision points");
+  view->add_option("--until", a->view.strip_until, "PNG strip: spread the frames over 0..F only (default: the whole episode)")
+      ->check(CLI::Range(0, 1000000));
+  view->add_option("--handle-grasp-spread-mm", a->handle_grasp_spread_mm, "As sim record's")->check(CLI::Range(0.0, 40.0));
+  view->add_option("--approach-offset-mm", a->approach_offset_mm, "As sim record's")->check(CLI::Range(0.0, 60.0));
+  view->add_option("--regrasp-probability", a->view.regrasp_probability, "As sim record's")->check(CLI::Range(0.0, 1.0));
   a->view_app = view;
 
   commands.push_back({sim_app, [a] { return a->record_app->parsed() ? run_record(*a) : run_view(*a); }});

@@ -28,6 +28,9 @@ void run_episode(const ViewOptions& o, SimEnv& env, Visit visit) {
   ExpertOptions eo;
   eo.control_hz = o.fps;
   eo.random_decisions = o.random_decisions;
+  eo.handle_grasp_spread_m = o.handle_grasp_spread_m;
+  eo.approach_offset_m = o.approach_offset_m;
+  eo.regrasp_probability = o.regrasp_probability;
   Expert expert = env.make_expert(eo);
   for (int frame = 0;; ++frame) {
     visit(env, frame);
@@ -91,6 +94,7 @@ ViewSummary render_view(const ViewOptions& o) {
     s.format = "png";
     int total = 0;
     run_episode(o, env, [&](SimEnv&, int) { ++total; });  // dry run: no rendering
+    if (o.strip_until >= 0) total = std::min(total, o.strip_until + 1);
     const int n = std::max(1, std::min(o.strip_frames, total));
     std::vector<int> picks;
     for (int i = 0; i < n; ++i) picks.push_back(n == 1 ? 0 : static_cast<int>(std::lround(i * (total - 1.0) / (n - 1))));

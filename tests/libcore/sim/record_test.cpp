@@ -323,5 +323,36 @@ TEST(View, WritesAPngStripAndAVideo) {
   fs::remove_all(out);
 }
 
+// The expert's variations reach the viewer: with every pick missed first the episode is longer
+// and still succeeds, and `strip_until` spreads the strip over the frames up to it (the first
+// frames here, where the first miss is), which an unchanged strip of the same tile count
+// covering the whole episode does not reproduce.
+TEST(View, ShowsTheExpertsVariationsAndAStripOfTheFirstFrames) {
+  const fs::path out = temp_dir("view_regrasp");
+  ViewOptions o;
+  o.task = "swap_hard";
+  o.width = 160;
+  o.height = 120;
+  o.strip_frames = 4;
+  o.out = out / "plain.png";
+  const ViewSummary plain = render_view(o);
+  o.regrasp_probability = 1.0;
+  o.out = out / "regrasp.png";
+  const ViewSummary regrasp = render_view(o);
+  EXPECT_TRUE(plain.success);
+  EXPECT_TRUE(regrasp.success);
+  EXPECT_GT(regrasp.frames, plain.frames + 30);  // three picks, each missed first: 1.5 s or more each
+  o.strip_until = 40;
+  o.out = out / "regrasp_first.png";
+  const ViewSummary first = render_view(o);
+  EXPECT_EQ(first.frames, regrasp.frames);  // the whole episode still runs
+  const cv::Mat whole = cv::imread((out / "regrasp.png").string()), head = cv::imread(o.out.string());
+  ASSERT_FALSE(whole.empty());
+  ASSERT_FALSE(head.empty());
+  EXPECT_EQ(head.size(), whole.size());
+  EXPECT_GT(cv::norm(head, whole, cv::NORM_L1), 0.0);  // other frames
+  fs::remove_all(out);
+}
+
 }  // namespace
 }  // namespace histpol::sim
