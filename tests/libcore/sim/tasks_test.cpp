@@ -253,18 +253,22 @@ TEST(Tasks, AnExpertApproachingFromBesideTheToyCorrectsOnTheWayDown) {
   }
   EXPECT_GT(widest, 0.012);  // the approaches did come from beside the toys
 }
-// With regrasp_probability 1 every pick of the swap first closes beside its toy and takes
-// nothing, then takes the toy: the attempts alternate miss, grasp, with each miss 30-45 mm off
-// across the table and the grasp that follows on the same toy. The swap still succeeds. With a
-// probability of one half some picks fumble and some do not.
-TEST(Tasks, AnExpertThatMissesAGraspOpensAndTakesTheToy) {
+
+TrialResult swap_hard_expert(uint64_t seed, double regrasp_probability) {
   SimOptions o;
   o.task = "swap_hard";
+  SimEnv env(o);
+  ExpertOptions eo;
+  eo.regrasp_probability = regrasp_probability;
+  return testing::run_expert(env, seed, eo);
+}
+
+// With regrasp_probability 1 every pick of the swap first closes beside its toy and takes
+// nothing, then takes the toy: the attempts alternate miss, grasp, with each miss 30-45 mm off
+// across the table and the grasp that follows on the same toy. The swap still succeeds.
+TEST(Tasks, AnExpertThatMissesAGraspOpensAndTakesTheToy) {
   for (uint64_t seed = 0; seed < 3; ++seed) {
-    SimEnv env(o);
-    ExpertOptions eo;
-    eo.regrasp_probability = 1.0;
-    const TrialResult r = testing::run_expert(env, seed, eo);
+    const TrialResult r = swap_hard_expert(seed, 1.0);
     EXPECT_TRUE(r.success) << "seed " << seed;
     ASSERT_EQ(r.grasp_attempts.size(), 6u) << "seed " << seed;  // three picks, each missed once
     for (size_t k = 0; k < r.grasp_attempts.size(); k += 2) {
@@ -280,18 +284,17 @@ TEST(Tasks, AnExpertThatMissesAGraspOpensAndTakesTheToy) {
       EXPECT_GT(grasp.frame, miss.frame + 10);  // lift, open, move over, come down: > 1 s at 10 Hz
     }
   }
+  // At 0.3 the share of picks missed first is the probability: 60 picks give 18 +- 3.5, so the
+  // bounds are more than 2.8 standard deviations out.
   int fumbles = 0, picks = 0;
-  for (uint64_t seed = 0; seed < 4; ++seed) {
-    SimEnv env(o);
-    ExpertOptions eo;
-    eo.regrasp_probability = 0.5;
-    const TrialResult r = testing::run_expert(env, seed, eo);
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    const TrialResult r = swap_hard_expert(seed, 0.3);
     EXPECT_TRUE(r.success) << "seed " << seed;
     for (const GraspAttempt& g : r.grasp_attempts) (g.grasped ? picks : fumbles) += 1;
   }
-  EXPECT_EQ(picks, 12);
-  EXPECT_GT(fumbles, 0);
-  EXPECT_LT(fumbles, picks);
+  EXPECT_EQ(picks, 60);
+  EXPECT_GE(fumbles, 8);
+  EXPECT_LE(fumbles, 28);
 }
 
 TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
