@@ -40,10 +40,9 @@ struct ExpertOptions {
   // With this probability a pick first closes beside the object, 30-45 mm off in a random
   // direction (outside the grasp box whichever way), lifts 4 cm holding nothing, opens, moves
   // over and takes the object as usual: the recovery from a missed grasp that a learned policy
-  // needs and perfect demonstrations never show (docs/sim.md, "Missed grasps"). A policy
-  // regressing the chunk with L1 follows the median, so a minority of fumbled approaches does
-  // not move its first reach, while what follows an empty closing is shown every time. 0: no
-  // draw, demos stay as they were.
+  // needs and perfect demonstrations never show (docs/sim.md, "Missed grasps"). On swap_hard
+  // at 0.3 HistACT learned the retry, but also to open after grasps that held, and its first
+  // reach widened (docs/results.md). 0: no draw, demos stay as they were.
   double regrasp_probability = 0.0;
 };
 
