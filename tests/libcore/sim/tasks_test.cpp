@@ -213,15 +213,21 @@ struct FirstApproach {
   bool success = false;
 };
 
-FirstApproach first_approach_on_swap_hard(uint64_t seed, double approach_offset_m) {
+// The expert's swap_hard episode `seed` with these options (on_step: as testing::run_expert).
+TrialResult swap_hard_expert(uint64_t seed, const ExpertOptions& options,
+                             const std::function<void(const World&)>& on_step = {}) {
   SimOptions o;
   o.task = "swap_hard";
   SimEnv env(o);
+  return testing::run_expert(env, seed, options, on_step);
+}
+
+FirstApproach first_approach_on_swap_hard(uint64_t seed, double approach_offset_m) {
   ExpertOptions eo;
   eo.approach_offset_m = approach_offset_m;
   std::vector<Vec3> tcp_at_frame;  // after frame k's step
   const TrialResult r =
-      testing::run_expert(env, seed, eo, [&](const World& w) { tcp_at_frame.push_back(w.robot.tcp.translation()); });
+      swap_hard_expert(seed, eo, [&](const World& w) { tcp_at_frame.push_back(w.robot.tcp.translation()); });
   FirstApproach a;
   a.success = r.success;
   a.all_grasped = !r.grasp_attempts.empty();
@@ -254,21 +260,14 @@ TEST(Tasks, AnExpertApproachingFromBesideTheToyCorrectsOnTheWayDown) {
   EXPECT_GT(widest, 0.012);  // the approaches did come from beside the toys
 }
 
-TrialResult swap_hard_expert(uint64_t seed, double regrasp_probability) {
-  SimOptions o;
-  o.task = "swap_hard";
-  SimEnv env(o);
-  ExpertOptions eo;
-  eo.regrasp_probability = regrasp_probability;
-  return testing::run_expert(env, seed, eo);
-}
-
 // With regrasp_probability 1 every pick of the swap first closes beside its toy and takes
 // nothing, then takes the toy: the attempts alternate miss, grasp, with each miss 30-45 mm off
 // across the table and the grasp that follows on the same toy. The swap still succeeds.
 TEST(Tasks, AnExpertThatMissesAGraspOpensAndTakesTheToy) {
   for (uint64_t seed = 0; seed < 3; ++seed) {
-    const TrialResult r = swap_hard_expert(seed, 1.0);
+    ExpertOptions eo;
+    eo.regrasp_probability = 1.0;
+    const TrialResult r = swap_hard_expert(seed, eo);
     EXPECT_TRUE(r.success) << "seed " << seed;
     ASSERT_EQ(r.grasp_attempts.size(), 6u) << "seed " << seed;  // three picks, each missed once
     for (size_t k = 0; k < r.grasp_attempts.size(); k += 2) {
@@ -287,8 +286,10 @@ TEST(Tasks, AnExpertThatMissesAGraspOpensAndTakesTheToy) {
   // At 0.3 the share of picks missed first is the probability: 60 picks give 18 +- 3.5, so the
   // bounds are more than 2.8 standard deviations out.
   int fumbles = 0, picks = 0;
+  ExpertOptions eo;
+  eo.regrasp_probability = 0.3;
   for (uint64_t seed = 0; seed < 20; ++seed) {
-    const TrialResult r = swap_hard_expert(seed, 0.3);
+    const TrialResult r = swap_hard_expert(seed, eo);
     EXPECT_TRUE(r.success) << "seed " << seed;
     for (const GraspAttempt& g : r.grasp_attempts) (g.grasped ? picks : fumbles) += 1;
   }
