@@ -113,6 +113,11 @@ void register_sim(CLI::App& root, CommandList& commands) {
                   "Each pick first closes 30-45 mm beside the object with this probability, then opens and takes it (0: never)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  rec->add_option("--slip-probability", a->record.slip_probability,
+                  "Each closing on an object squeezes it 30-45 mm out of the fingers with this probability; "
+                  "the expert sees the empty fingers and takes it again (0: never)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   rec->add_flag("!--no-ground-truth", a->record.ground_truth, "Skip the ground_truth/ folder");
   rec->add_flag("--quiet", a->quiet, "No progress bar");
   rec->add_flag("--json", a->json, "Print the summary as JSON");
@@ -129,6 +134,7 @@ void register_sim(CLI::App& root, CommandList& commands) {
   view->add_option("--handle-grasp-spread-mm", a->handle_grasp_spread_mm, "As sim record's")->check(CLI::Range(0.0, 40.0));
   view->add_option("--approach-offset-mm", a->approach_offset_mm, "As sim record's")->check(CLI::Range(0.0, 60.0));
   view->add_option("--regrasp-probability", a->view.regrasp_probability, "As sim record's")->check(CLI::Range(0.0, 1.0));
+  view->add_option("--slip-probability", a->view.slip_probability, "As sim record's")->check(CLI::Range(0.0, 1.0));
   a->view_app = view;
 
   commands.push_back({sim_app, [a] { return a->record_app->parsed() ? run_record(*a) : run_view(*a); }});

@@ -41,6 +41,8 @@ void SimEnv::reset(uint64_t seed) {
   seed_ = seed;
   world_ = World();
   world_.grasp_assist_m = opts_.grasp_assist_m;
+  world_.slip_probability = opts_.slip_probability;
+  world_.slip_rng = Rng(seed ^ 0x511B5EEDULL);  // its own stream: the layout's draws stay as they were
   task_ = make_task(opts_.task);
   Rng rng(seed);
   task_->setup(world_, rng);

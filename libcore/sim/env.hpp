@@ -35,6 +35,7 @@ struct SimOptions {
   double max_episode_s = 150.0;        // the robot phase ends (as a stop) after this long
   double idle_stop_s = 5.0;            // ... or after this long at rest (0: never; see kRestRadiusM)
   double grasp_assist_m = 0;           // World::grasp_assist_m: a diagnostic, 0 in every benchmark
+  double slip_probability = 0;         // World::slip_probability: missed grasps for demonstrations
   Eigen::Matrix4d T_icam_tcp = default_T_icam_tcp();  // wrist camera hand-eye constant
 };
 

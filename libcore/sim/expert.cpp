@@ -113,8 +113,27 @@ void Expert::compile(const Skill& sk, const World& w) {
       move_to(grasp, open, 0.6, false);
       set_width(closed, 0.4);
       wait(0.1);
-      move_to(lifted(grasp, 0.12), cmd_width_, 0.6);
-      break;
+      // The lift and the pause after it are drawn now, in the order they always were, and run
+      // by ConfirmGrasp once the fingers have closed, so recordings without slips stay as they were.
+      pending_lift_ = noisy(lifted(grasp, 0.12));
+      pending_pause_s_ = draw_pause();
+      skills_.push_front({Skill::Type::ConfirmGrasp, sk.object, -1, Vec3::Zero()});
+      return;
+    }
+    case Skill::Type::ConfirmGrasp: {
+      if (w.held_by_gripper(sk.object) || retries_ >= kMaxRetries) {
+        retries_ = 0;
+        move_to(pending_lift_, cmd_width_, 0.6, false);
+        if (pending_pause_s_ > 0) wait(pending_pause_s_);
+      } else {  // it slipped out: lift clear, open over where it was, and take it where it is now
+        ++retries_;
+        const double open = std::min(0.095, w.object(sk.object).shape.grasp_width + kOpenMargin);
+        move_to(lifted(cmd_pose_, kMissLift), cmd_width_, 0.4, false);
+        wait(0.2);
+        set_width(open, 0.3);
+        skills_.push_front({Skill::Type::Pick, sk.object, -1, Vec3::Zero()});
+      }
+      return;
     }
     case Skill::Type::Place: {
       const ObjectState& o = w.object(sk.object);
@@ -198,8 +217,14 @@ void Expert::compile(const Skill& sk, const World& w) {
       stopping_ = true;
       break;
   }
-  if (sk.type != Skill::Type::Stop && rng_.uniform() < opts_.pause_probability)
-    wait(rng_.uniform(0.1, opts_.max_pause_s));
+  if (sk.type != Skill::Type::Stop) {
+    const double pause_s = draw_pause();
+    if (pause_s > 0) wait(pause_s);
+  }
+}
+
+double Expert::draw_pause() {
+  return rng_.uniform() < opts_.pause_probability ? rng_.uniform(0.1, opts_.max_pause_s) : 0.0;
 }
 
 void Expert::next_skill(const World& w) {

@@ -72,6 +72,7 @@ class Expert {
   void set_width(double width, double seconds);
   void wait(double seconds);
   Pose noisy(const Pose& p);
+  double draw_pause();  // seconds of the operator's pause after a skill, 0 for none
 
   Task& task_;
   Rng rng_;
@@ -87,6 +88,13 @@ class Expert {
   bool started_ = false;
   std::vector<std::string> choices_;
   Vec3 tremor_ = Vec3::Zero();
+  // The closing pick's lift and pause, run by ConfirmGrasp when the fingers hold the object.
+  Pose pending_lift_;
+  double pending_pause_s_ = 0;
+  // Picks of one object that came up empty in a row; after kMaxRetries it lifts anyway (and the
+  // task judges the empty-handed carry).
+  int retries_ = 0;
+  static constexpr int kMaxRetries = 3;
 };
 
 }  // namespace histpol::sim

@@ -34,6 +34,7 @@ SimOptions sim_options(const RecordOptions& o) {
   s.wrist_camera = o.wrist_camera;
   s.depth_noise.enabled = o.depth_noise;
   s.control_hz = o.fps;
+  s.slip_probability = o.slip_probability;
   s.T_icam_tcp = rise::default_T_icam_tcp();
   return s;
 }

@@ -31,6 +31,7 @@ struct RecordOptions {
   double handle_grasp_spread_m = 0; // ExpertOptions::handle_grasp_spread_m
   double approach_offset_m = 0;     // ExpertOptions::approach_offset_m
   double regrasp_probability = 0;   // ExpertOptions::regrasp_probability
+  double slip_probability = 0;      // World::slip_probability (the expert retries each slip)
   int threads = 0;                  // 0: twice the cores (episodes run in parallel; output is identical)
   std::function<void(int)> on_episode_done;  // progress hook, called with the episode index
 };

@@ -14,24 +14,11 @@
 
 namespace histpol::sim {
 
-// Deterministic randomness (std distributions are not portable across standard libraries).
-class Rng {
- public:
-  // The seed is hashed first: splitmix64 streams of nearby raw states would overlap (seed s + 1
-  // would replay seed s shifted by one draw).
-  explicit Rng(uint64_t seed);
-  uint64_t next();
-  double uniform(double lo = 0.0, double hi = 1.0);
-  int below(int n);  // 0..n-1
-  double normal(double sigma);
-
- private:
-  uint64_t state_;
-};
-
 // One expert motion primitive.
 struct Skill {
-  enum class Type { Pick, Place, Pour, Scoop, Dump, Home, Stop };
+  // ConfirmGrasp is the expert's own, after each Pick closes: lift what it holds, or, when the
+  // fingers came up empty (World::slip_probability), open and pick again. Tasks never write it.
+  enum class Type { Pick, Place, Pour, Scoop, Dump, Home, Stop, ConfirmGrasp };
   Type type = Type::Home;
   int object = -1;                // Pick / Place / Pour / Scoop / Dump: the tool or object
   int target = -1;                // Pour / Scoop / Dump: the container

@@ -71,6 +71,21 @@ struct ObjectSpec {
 };
 
 // What the world reports while stepping; tasks turn these into decisions.
+// Deterministic randomness (std distributions are not portable across standard libraries).
+class Rng {
+ public:
+  // The seed is hashed first: splitmix64 streams of nearby raw states would overlap (seed s + 1
+  // would replay seed s shifted by one draw).
+  explicit Rng(uint64_t seed);
+  uint64_t next();
+  double uniform(double lo = 0.0, double hi = 1.0);
+  int below(int n);  // 0..n-1
+  double normal(double sigma);
+
+ private:
+  uint64_t state_;
+};
+
 enum class EventType : uint8_t { Grasp, Release, Land, Pour, Scoop, Dump, Spill, Stop };
 const char* event_name(EventType type);
 

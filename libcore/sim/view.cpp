@@ -18,6 +18,7 @@ SimOptions sim_options(const ViewOptions& o) {
   s.height = o.height;
   s.wrist_camera = o.wrist_camera;
   s.control_hz = o.fps;
+  s.slip_probability = o.slip_probability;
   return s;
 }
 

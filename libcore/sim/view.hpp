@@ -19,9 +19,9 @@ struct ViewOptions {
   int strip_frames = 12;          // PNG strip: how many frames, in rows of four
   bool wrist_camera = false;      // show the wrist view beside the global one
   bool random_decisions = false;
-  // The expert's variations, as `sim record` takes them (ExpertOptions), so the episode a
+  // The expert's variations and the world's slips, as `sim record` takes them, so the episode a
   // recording made with them can be looked at.
-  double handle_grasp_spread_m = 0, approach_offset_m = 0, regrasp_probability = 0;
+  double handle_grasp_spread_m = 0, approach_offset_m = 0, regrasp_probability = 0, slip_probability = 0;
   int strip_until = -1;           // PNG strip: spread over frames 0..strip_until (-1: the whole episode)
 };
 

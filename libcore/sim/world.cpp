@@ -230,6 +230,7 @@ Vec3 World::grasp_point_in_tcp(int i) const {
 std::vector<Event> World::step(const Action& action, const HandCommand* hand_cmd, double dt, int frame) {
   std::vector<Event> events;
   step_robot(action, dt, frame, events);
+  advance_slide();
   if (hand_cmd) step_hand(*hand_cmd, frame, events);
   settle(dt, frame, events);
   detect_pour_and_scoop(frame, events);
@@ -266,12 +267,13 @@ void World::step_robot(const Action& action, double dt, int frame, std::vector<E
     // An object between the closing fingers attaches once the gap reaches its width.
     for (int i = 0; i < num_objects(); ++i) {
       const ObjectState& o = objects_[i];
-      if (!o.shape.graspable || !o.visible || held_by_gripper(i)) continue;
+      if (!o.shape.graspable || !o.visible || held_by_gripper(i) || (slide_ && slide_->object == i)) continue;
       const Vec3 grasp_point = grasp_point_in_tcp(i);
       if (!GraspBox::contains(grasp_point, grasp_assist_m)) continue;
       if (!o.shape.grasp_any_yaw && finger_alignment(robot.tcp, pose(i)) < std::cos(kGraspMaxYawErrorDeg * M_PI / 180.0))
         continue;
       if (w > o.shape.grasp_width || robot.width_m < o.shape.grasp_width - kGraspWidthToleranceM) continue;
+      if (slip_probability > 0 && slip_rng.uniform() < slip_probability && start_slip(i)) break;  // no draw at 0
       const int former = o.parent;
       w = o.shape.grasp_width;
       objects_[i].falling = false;
@@ -304,6 +306,59 @@ void World::step_hand(const HandCommand& cmd, int frame, std::vector<Event>& eve
     hand.held = cmd.grab;
     events.push_back({EventType::Grasp, cmd.grab, former, frame, true});
   }
+}
+
+bool World::start_slip(int i) {
+  constexpr double kMinM = 0.030, kMaxM = 0.045;       // out of GraspBox across the palm (20 mm)
+  constexpr double kSpreadRad = 30.0 * M_PI / 180.0;   // around the palm axis
+  constexpr double kMaxTurnRad = 25.0 * M_PI / 180.0;
+  constexpr double kClearanceM = 0.005;                // from every other object it could hit
+  constexpr double kReachMarginM = 0.03;               // inside the TCP box, so it can be taken again
+  const ObjectState& o = objects_[i];
+  const Vec3 from = pose(i).translation();
+  const Vec3 palm = robot.tcp.linear().col(0);
+  const double palm_yaw = std::atan2(palm.y(), palm.x());
+  for (int attempt = 0; attempt < 8; ++attempt) {
+    const double side = slip_rng.uniform() < 0.5 ? 0.0 : M_PI;
+    const double yaw = palm_yaw + side + slip_rng.uniform(-1.0, 1.0) * kSpreadRad;
+    const double distance = slip_rng.uniform(kMinM, kMaxM);
+    const double turn = slip_rng.uniform(-1.0, 1.0) * kMaxTurnRad;
+    const Vec3 delta(distance * std::cos(yaw), distance * std::sin(yaw), 0.0);
+    const Vec3 to = from + delta;
+    if (to.x() < limits.workspace_min.x() + kReachMarginM || to.x() > limits.workspace_max.x() - kReachMarginM ||
+        to.y() < limits.workspace_min.y() + kReachMarginM || to.y() > limits.workspace_max.y() - kReachMarginM)
+      continue;
+    bool clear = true;
+    for (int j = 0; j < num_objects() && clear; ++j) {
+      const ObjectState& other = objects_[j];
+      if (j == i || !other.visible || !other.shape.graspable || held_by_gripper(j)) continue;
+      const Vec3 d = pose(j).translation() - to;
+      clear = std::hypot(d.x(), d.y()) >= o.shape.fit_radius + other.shape.fit_radius + kClearanceM;
+    }
+    if (!clear) continue;
+    slide_ = Slide{i, delta / kSlipFrames, turn / kSlipFrames, kSlipFrames};
+    ++slips;
+    return true;
+  }
+  return false;
+}
+
+void World::advance_slide() {
+  if (!slide_) return;
+  Slide& s = *slide_;
+  ObjectState& o = objects_[s.object];
+  if (o.parent == kParentGripper || o.parent == kParentHand) {  // taken while still sliding
+    slide_.reset();
+    return;
+  }
+  const Pose T = pose(s.object);
+  Vec3 p = T.translation() + s.step;
+  int support = -1;
+  p.z() = support_height_at(p, o.shape.fit_radius, s.object, &support);  // off a coaster, or onto one
+  set_parent(s.object, kParentWorld);
+  o.T_parent_obj = make_pose(p, rot_z(s.yaw_step) * T.linear());
+  if (support >= 0) set_parent(s.object, support);
+  if (--s.frames_left <= 0) slide_.reset();
 }
 
 void World::release(int i) {

@@ -173,6 +173,17 @@ class World {
   // Where the grasp point was in the TCP frame when the last step's grasp needed the assist
   // (before it was centred); empty when that step's grasp, if any, did not.
   std::optional<Vec3> assisted_grasp_offset_tcp_m;
+  // Missed grasps for demonstrations (histpol sim record --slip-probability): with this
+  // probability a closing that would take an object squeezes it out from between the fingers
+  // instead, as an object held off its centre squirts away. It slides 30-45 mm across the palm
+  // (TCP x, either way, within 30 degrees) and turns up to 25 degrees over kSlipFrames steps, onto
+  // whatever is under it there, and the fingers close on nothing. The expert sees the empty
+  // fingers and takes it again (expert.hpp), so the recording shows a retry in which every
+  // command is the right one for what the cameras see. 0 (the default): no draw, no slip.
+  double slip_probability = 0;
+  Rng slip_rng{0};
+  int slips = 0;  // closings that slipped so far
+  static constexpr int kSlipFrames = 3;
 
   // Advances one control period: robot towards `action`, hand by `hand_cmd`, then falls and
   // pour / scoop detection. Returns what happened.
@@ -191,9 +202,20 @@ class World {
   void settle(double dt, int frame, std::vector<Event>& events);
   void detect_pour_and_scoop(int frame, std::vector<Event>& events);
   int container_under(const Vec3& p, int exclude) const;
+  // Starts object i's slip out of the closing fingers; false (and no slip) when every direction
+  // drawn would push it into another object or off the table.
+  bool start_slip(int i);
+  void advance_slide();
 
   std::vector<ObjectState> objects_;
   double prev_width_m_ = 0.08;
+  struct Slide {
+    int object = -1;
+    Vec3 step = Vec3::Zero();  // per frame, base frame, horizontal
+    double yaw_step = 0;
+    int frames_left = 0;
+  };
+  std::optional<Slide> slide_;
 };
 
 }  // namespace histpol::sim

@@ -215,9 +215,10 @@ struct FirstApproach {
 
 // The expert's swap_hard episode `seed` with these options (on_step: as testing::run_expert).
 TrialResult swap_hard_expert(uint64_t seed, const ExpertOptions& options,
-                             const std::function<void(const World&)>& on_step = {}) {
+                             const std::function<void(const World&)>& on_step = {}, double slip_probability = 0) {
   SimOptions o;
   o.task = "swap_hard";
+  o.slip_probability = slip_probability;
   SimEnv env(o);
   return testing::run_expert(env, seed, options, on_step);
 }
@@ -296,6 +297,58 @@ TEST(Tasks, AnExpertThatMissesAGraspOpensAndTakesTheToy) {
   EXPECT_EQ(picks, 60);
   EXPECT_GE(fumbles, 8);
   EXPECT_LE(fumbles, 28);
+}
+
+// With slip_probability > 0 some closings squeeze the toy out instead of taking it. The fingers
+// were on it (the attempt's grasp point inside GraspBox, in yaw), nothing is held, and the toy
+// ends 30-45 mm away. The expert's next closing is on the same toy, where it is now; it retries
+// up to three times, so at 0.3 the swap succeeds unless a toy slips four times in a row, and the
+// share of closings that slip is the probability.
+TEST(Tasks, AToySqueezedOutOfTheFingersIsTakenAgainWhereItLanded) {
+  int closings = 0, slips = 0, retried = 0;
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    std::vector<std::vector<Vec3>> positions;  // after frame k's step, per object
+    int world_slips = 0;
+    const TrialResult r = swap_hard_expert(
+        seed, {},
+        [&](const World& w) {
+          std::vector<Vec3> p;
+          for (int i = 0; i < w.num_objects(); ++i) p.push_back(w.pose(i).translation());
+          positions.push_back(p);
+          world_slips = w.slips;
+        },
+        0.3);
+    int run = 0, longest_run = 0;
+    for (size_t k = 0; k < r.grasp_attempts.size(); ++k) {
+      const GraspAttempt& g = r.grasp_attempts[k];
+      ++closings;
+      EXPECT_TRUE(GraspBox::contains(g.offset_tcp_m)) << "seed " << seed << " attempt " << k;
+      EXPECT_LT(g.yaw_error_deg, kGraspMaxYawErrorDeg) << "seed " << seed << " attempt " << k;
+      run = g.grasped ? 0 : run + 1;
+      longest_run = std::max(longest_run, run);
+      if (g.grasped) continue;
+      ++slips;
+      if (run > 3) continue;  // the fourth in a row: it carries on empty-handed
+      ASSERT_LT(k + 1, r.grasp_attempts.size()) << "seed " << seed << ": a slip that was not retried";
+      const GraspAttempt& again = r.grasp_attempts[k + 1];
+      EXPECT_EQ(again.object, g.object) << "seed " << seed << " attempt " << k;
+      const Vec3 moved = positions.at(again.frame - 1).at(g.object) - positions.at(g.frame - 1).at(g.object);
+      EXPECT_GT(moved.head<2>().norm(), 0.0299) << "seed " << seed << " attempt " << k;
+      EXPECT_LT(moved.head<2>().norm(), 0.0451) << "seed " << seed << " attempt " << k;
+      // It rests on the table or on a coaster (8 mm), whichever it slid onto.
+      const double z = positions.at(again.frame - 1).at(g.object).z();
+      EXPECT_TRUE(std::abs(z) < 1e-9 || std::abs(z - 0.008) < 1e-9) << "seed " << seed << " z " << z;
+      EXPECT_GT(again.frame, g.frame + 10) << "lift, open, move over and come down: over 1 s";
+      ++retried;
+    }
+    EXPECT_EQ(world_slips, static_cast<int>(std::count_if(r.grasp_attempts.begin(), r.grasp_attempts.end(),
+                                                          [](const GraspAttempt& g) { return !g.grasped; })));
+    if (longest_run <= 3) EXPECT_TRUE(r.success) << "seed " << seed;
+  }
+  // About 86 closings at 0.3 slip 26 +- 4.3: the bounds are over 2.5 standard deviations out.
+  EXPECT_GE(slips, 15);
+  EXPECT_LE(slips, 37);
+  EXPECT_GT(retried, 10);
 }
 
 TEST(Tasks, UnknownTaskIsAnError) { EXPECT_THROW(make_task("juggle"), Error); }
