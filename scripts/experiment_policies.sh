@@ -30,7 +30,9 @@
 #        50-demonstration run: TASKS=swap_hard STEPS=16000 SE3=0.03 START=0.25 NO_IMAGE=1 POINTS=10
 #        SAMPLING=farthest POLICIES="hist_act hist_act_nodrop" TRIALS=100. REGRASP (sim record
 #        --regrasp-probability: the share of the expert's picks that first miss beside the object,
-#        then open and take it; default 0).
+#        then open and take it; default 0). SLIP (sim record --slip-probability: the share of
+#        closings that squeeze the object out of the fingers, which the expert then takes again;
+#        default 0).
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
 # training wall times to OUT/<task>/train_times.txt.
 set -euo pipefail
@@ -55,6 +57,7 @@ batch=${BATCH:-32}
 points=${POINTS:-5}
 sampling=${SAMPLING:-random}
 regrasp=${REGRASP:-0}
+slip=${SLIP:-0}
 policy_keys=()
 [ "${NO_IMAGE:-0}" = 1 ] && policy_keys+=('"use_image": false')
 [ "${SHAPE:-0}" = 1 ] && policy_keys+=('"track": {"object_shape": true}')
@@ -74,7 +77,7 @@ for task in $tasks; do
   echo "== $task: $demos demonstrations"
   if [ ! -f "$d/ds/dataset.json" ]; then
     rm -rf "$d/rec" "$d/store"
-    "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --regrasp-probability "$regrasp" --out "$d/rec" --quiet
+    "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --regrasp-probability "$regrasp" --slip-probability "$slip" --out "$d/rec" --quiet
     "$histpol" ingest "$d/rec" --out "$d/store" --quiet
     "$histpol" track "$d/store" -K "$points" --sampling "$sampling" --quiet
     "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 $fit $image_flags --quiet
