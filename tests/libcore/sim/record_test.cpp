@@ -351,6 +351,15 @@ TEST(View, ShowsTheExpertsVariationsAndAStripOfTheFirstFrames) {
   ASSERT_FALSE(head.empty());
   EXPECT_EQ(head.size(), whole.size());
   EXPECT_GT(cv::norm(head, whole, cv::NORM_L1), 0.0);  // other frames
+  // The world's slips reach the view too: at 1 every closing squeezes the first toy out, the
+  // expert tries four times and carries on empty-handed, and the swap fails.
+  o.regrasp_probability = 0;
+  o.slip_probability = 1.0;
+  o.strip_until = -1;
+  o.out = out / "slip.png";
+  const ViewSummary slipped = render_view(o);
+  EXPECT_FALSE(slipped.success);
+  EXPECT_GT(slipped.frames, plain.frames + 30);
   fs::remove_all(out);
 }
 
