@@ -21,12 +21,18 @@ int run_dataset(DatasetArgs& a) {
   if (a.json) {
     std::cout << nlohmann::json{{"episodes_train", s.episodes_train}, {"episodes_val", s.episodes_val},
                                 {"samples_train", s.samples_train}, {"samples_val", s.samples_val},
-                                {"frames", s.frames}, {"wrist_camera", a.options.wrist_camera}, {"elapsed_s", s.elapsed_s}}.dump(2)
+                                {"frames", s.frames}, {"wrist_camera", a.options.wrist_camera},
+                                {"skipped_unsuccessful", s.skipped_unsuccessful}, {"elapsed_s", s.elapsed_s}}.dump(2)
               << "\n";
   } else {
     std::printf("dataset (%s obs%s): %d train / %d val episodes, %lld / %lld samples, %lld frames cached in %.1f s\n",
                 a.options.obs.c_str(), a.options.wrist_camera ? " + wrist camera" : "", s.episodes_train, s.episodes_val, static_cast<long long>(s.samples_train),
                 static_cast<long long>(s.samples_val), static_cast<long long>(s.frames), s.elapsed_s);
+    if (!s.skipped_unsuccessful.empty()) {
+      std::printf("left out %zu unsuccessful episode(s):", s.skipped_unsuccessful.size());
+      for (const auto& n : s.skipped_unsuccessful) std::printf(" %s", n.c_str());
+      std::printf("\n");
+    }
   }
   return kExitOk;
 }
@@ -52,6 +58,8 @@ void register_dataset(CLI::App& root, CommandList& commands) {
   app->add_option("--fit-workspace", o.fit_workspace_margin_m,
                   "Normalise xyz over the demonstrations' TCP range plus this margin (m) instead of the fixed box")
       ->check(CLI::Range(0.0, 1.0));
+  app->add_flag("--successful-only", o.successful_only,
+                "Leave out episodes the store marks unsuccessful (a rating below 2, a failed simulated demonstration)");
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the summary as JSON");
   commands.push_back({app, [a] { return run_dataset(*a); }});

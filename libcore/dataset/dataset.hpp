@@ -66,11 +66,16 @@ struct DatasetOptions {
   // whose TCP stays within ~0.3 m then gets ~3x finer action targets, and the L1 loss weighs
   // position errors accordingly.
   double fit_workspace_margin_m = -1;
+  // Leave out the episodes the store marks unsuccessful (EpisodeMeta::success: a RISE or RH20T
+  // rating below 2, a simulated demonstration that failed its task), so a policy does not learn
+  // from a demonstration that went wrong. The split is drawn over the episodes kept.
+  bool successful_only = false;
   bool progress = true;
 };
 
 struct DatasetSummary {
   int episodes_train = 0, episodes_val = 0;
+  std::vector<std::string> skipped_unsuccessful;  // with successful_only
   int64_t samples_train = 0, samples_val = 0;
   int64_t frames = 0;
   double elapsed_s = 0;

@@ -49,6 +49,15 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
   const store::Store st = store::Store::open(o.store);
   std::vector<std::string> names = st.episode_names();
   if (names.empty()) throw Error("store holds no episodes", in_file(o.store.string()));
+  std::vector<std::string> skipped;
+  if (o.successful_only) {
+    std::vector<std::string> kept;
+    for (const auto& n : names) (st.episode(n).meta().success ? kept : skipped).push_back(n);
+    if (kept.empty())
+      throw Error("every episode of the store is marked unsuccessful, so --successful-only leaves none",
+                  ErrorContext{o.store.string(), {}, "successful_only", "drop --successful-only, or record or ingest successful episodes"});
+    names = std::move(kept);
+  }
   // Deterministic split by a seeded shuffle of the sorted names.
   std::vector<std::string> order = names;
   std::mt19937_64 rng(o.seed);
@@ -65,7 +74,8 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
                            {"obs", o.obs}, {"image_size", {o.image_width, o.image_height}}, {"voxel_m", o.voxel_m},
                            {"horizon", o.horizon}, {"drop_max", o.drop_max}, {"val_frac", o.val_frac}, {"seed", o.seed},
                            {"tracks", o.tracks}, {"normalization", o.normalization.to_json()}, {"wrist_camera", o.wrist_camera},
-                           {"action", kActionDescription}};
+                           {"action", kActionDescription}, {"successful_only", o.successful_only},
+                           {"skipped_unsuccessful", skipped}};
   Eigen::Vector3d tcp_min = Eigen::Vector3d::Constant(1e9), tcp_max = Eigen::Vector3d::Constant(-1e9);
   DatasetSummary summary;
   for (const auto& name : names) {
@@ -155,6 +165,7 @@ DatasetSummary build_dataset(const DatasetOptions& o) {
     config["normalization"]["fitted_margin_m"] = o.fit_workspace_margin_m;
   }
   write_file_atomic(o.out / "dataset.json", config.dump(2) + "\n");
+  summary.skipped_unsuccessful = skipped;
   summary.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }

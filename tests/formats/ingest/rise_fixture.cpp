@@ -61,7 +61,7 @@ void RiseFixture::write_episode(const fs::path& root, const std::string& name, s
   }
   rise::EpisodeMetadata meta;
   meta.finish_time_ms = timestamp(frames - 1);
-  meta.rating = 8;
+  meta.rating = rating;
   meta.task = "fixture_task";
   meta.robot_start_time_ms = robot_start_ms;
   writer.finish(meta);

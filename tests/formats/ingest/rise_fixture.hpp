@@ -17,6 +17,7 @@ struct RiseFixture {
   int width = 64;
   int height = 48;
   int frames = 12;
+  int rating = 8;  // metadata.json's; below 2 marks the episode unsuccessful
   int64_t t0_ms = 1700000000000;
   int64_t period_ms = 100;
   std::string serial = "750612070851";

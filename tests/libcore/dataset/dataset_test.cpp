@@ -244,6 +244,59 @@ TEST(Dataset, DropProbabilityIsTheShareOfSamplesThatDrop) {
   for (int i = 0; i < 50; ++i) ASSERT_EQ(ds.sample(Split::kTrain, 15, a, aug).drop, ds.sample(Split::kTrain, 15, b).drop);
 }
 
+// --successful-only leaves out the episodes the store marks unsuccessful (rating below 2): no
+// sample comes from them, the dataset's config names them, and a store of nothing else is an
+// error that says so. Without the flag they are kept.
+TEST(Dataset, SuccessfulOnlyLeavesOutTheFailedDemonstrations) {
+  const fs::path dir = test::scratch_dir("dataset_successful_only");
+  test::RiseFixture fx;
+  fx.frames = 20;
+  fx.write_calibration(dir / "src");
+  fx.write_episode(dir / "src", "ep_good_1");
+  fx.rating = 1;
+  fx.write_episode(dir / "src", "ep_failed");
+  fx.rating = 8;
+  fx.write_episode(dir / "src", "ep_good_2");
+  perception::TrackStageOptions to;
+  to.tracker.kind = perception::TrackerKind::kEndEffector;
+  to.variant = "ee";
+  test::ingest_and_track(dir / "src", dir / "store", to);
+
+  DatasetOptions d = fixture_dataset_options(dir, "ds_all");
+  d.val_frac = 0;
+  const DatasetSummary all = build_dataset(d);
+  EXPECT_EQ(all.episodes_train, 3);
+  EXPECT_TRUE(all.skipped_unsuccessful.empty());
+
+  d.out = dir / "ds_good";
+  d.successful_only = true;
+  const DatasetSummary good = build_dataset(d);
+  EXPECT_EQ(good.episodes_train, 2);
+  EXPECT_EQ(good.skipped_unsuccessful, std::vector<std::string>{"ep_failed"});
+  EXPECT_EQ(good.samples_train * 3, all.samples_train * 2);  // the three have the same length
+  const TrackDataset ds = TrackDataset::open(d.out);
+  std::mt19937_64 rng(3);
+  for (int64_t i = 0; i < ds.size(Split::kTrain); ++i) EXPECT_NE(ds.sample(Split::kTrain, i, rng).episode, "ep_failed");
+  EXPECT_THROW(ds.sample_at("ep_failed", 5, 0), Error);
+
+  // A store whose every episode failed leaves nothing to train on.
+  const fs::path bad = test::scratch_dir("dataset_successful_only_none");
+  fx.rating = 1;
+  fx.write_calibration(bad / "src");
+  fx.write_episode(bad / "src", "ep_failed");
+  test::ingest_and_track(bad / "src", bad / "store", to);
+  DatasetOptions none = fixture_dataset_options(bad, "ds");
+  none.successful_only = true;
+  try {
+    build_dataset(none);
+    ADD_FAILURE() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("unsuccessful"), std::string::npos) << e.what();
+  }
+  fs::remove_all(dir);
+  fs::remove_all(bad);
+}
+
 TEST(Dataset, FitWorkspaceNormalisesOverTheDemonstrationsRange) {
   const Built& b = built();
   DatasetOptions d = fixture_dataset_options(b.dir, "ds_fit");
