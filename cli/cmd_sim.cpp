@@ -47,17 +47,32 @@ int run_record(SimArgs& a) {
   const sim::RecordSummary s = sim::record(a.record);
   bar.finish();
   const auto& m = s.metrics;
+  // What the recording shows beyond the decisions: closings that took nothing (the expert's
+  // planned misses, the world's slips) and demonstrations that failed (`dataset --successful-only`).
+  int closings = 0, empty_closings = 0;
+  std::vector<std::string> failed;
+  for (const sim::EpisodeSummary& e : s.episodes) {
+    for (const sim::GraspAttempt& g : e.result.grasp_attempts) ++closings, empty_closings += g.grasped ? 0 : 1;
+    if (!e.success) failed.push_back(e.name);
+  }
   if (a.json) {
     nlohmann::json j = {{"task", a.record.task}, {"episodes", s.episodes.size()}, {"frames", s.frames},
                         {"elapsed_s", s.seconds}, {"sr", m.sr}, {"da", m.da}, {"al", m.al},
                         {"accumulated_sr", m.accumulated_sr}, {"train_dir", s.train_dir.string()},
                         {"ground_truth_dir", a.record.ground_truth ? s.ground_truth_dir.string() : ""},
-                        {"calib_dir", s.calib_dir.string()}};
+                        {"calib_dir", s.calib_dir.string()}, {"closings", closings},
+                        {"empty_closings", empty_closings}, {"failed_episodes", failed}};
     std::cout << j.dump(2) << "\n";
   } else {
     std::printf("sim record (%s): %zu episodes, %lld frames in %.1f s (%.0f frames/s)\n", a.record.task.c_str(),
                 s.episodes.size(), static_cast<long long>(s.frames), s.seconds, s.frames / std::max(s.seconds, 1e-9));
-    std::printf("expert: SR %s  DA %s  AL %.2f\n", percent(m.sr).c_str(), percent(m.da).c_str(), m.al);
+    std::printf("expert: SR %s  DA %s  AL %.2f; %d closings, %d of them on nothing\n", percent(m.sr).c_str(),
+                percent(m.da).c_str(), m.al, closings, empty_closings);
+    if (!failed.empty()) {
+      std::printf("failed demonstrations (histpol dataset --successful-only leaves them out):");
+      for (const auto& n : failed) std::printf(" %s", n.c_str());
+      std::printf("\n");
+    }
     std::printf("recording:    %s (calibration %s)\n", s.train_dir.string().c_str(), s.calib_dir.string().c_str());
     if (a.record.ground_truth) std::printf("ground truth: %s\n", s.ground_truth_dir.string().c_str());
   }

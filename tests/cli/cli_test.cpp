@@ -114,6 +114,30 @@ TEST(Cli, DatasetWristCameraOfAStoreWithoutOneIsOneClearError) {
   EXPECT_NE(run("help dataset").out.find("--wrist-camera"), std::string::npos);
 }
 
+// sim record says what its demonstrations hold beyond the decisions: closings on nothing (the
+// world's slips here) and the demonstrations that failed, which dataset --successful-only drops.
+TEST(Cli, SimRecordCountsTheEmptyClosingsAndNamesTheFailedDemonstrations) {
+  const fs::path dir = scratch("record_slips");
+  const std::string d = dir.string();
+  const std::string base = "sim record --task swap_hard --episodes 3 --seed 0 --width 64 --height 48 --no-ground-truth ";
+  const Result half = run(base + "--slip-probability 0.5 --out " + d + "/half --quiet --json");
+  ASSERT_EQ(half.code, 0) << half.err;
+  const nlohmann::json h = nlohmann::json::parse(half.out);
+  EXPECT_GE(h.at("closings").get<int>(), 9);  // three picks per swap, and each slip is retried
+  EXPECT_GE(h.at("empty_closings").get<int>(), 1);
+  const int grasped = h.at("closings").get<int>() - h.at("empty_closings").get<int>();
+  EXPECT_LE(grasped, 9) << half.out;  // at most the three picks of each swap take their toy
+  if (h.at("failed_episodes").empty()) EXPECT_EQ(grasped, 9) << half.out;
+  // At 1 every closing slips: four tries at the first toy, then the expert carries on empty.
+  const Result all = run(base + "--slip-probability 1 --out " + d + "/all --quiet");
+  ASSERT_EQ(all.code, 0) << all.err;
+  EXPECT_NE(all.out.find("failed demonstrations (histpol dataset --successful-only leaves them out): episode_0000 "
+                         "episode_0001 episode_0002"),
+            std::string::npos)
+      << all.out;
+  fs::remove_all(dir);
+}
+
 TEST(Cli, TrainJsonListsTheConfigWarningsItAlsoPrintsOnStderr) {
   const fs::path dir = scratch("train_warnings");
   const std::string d = dir.string();
