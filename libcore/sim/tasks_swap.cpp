@@ -107,6 +107,7 @@ class SwapHard : public Task {
                                  make_pose(pts[i] + Vec3(0, 0, 0.008), rot_z(rng.uniform(-0.5, 0.5))));
       w.set_parent(t, coasters_[i]);
       toys_.push_back(t);
+      toy_start_coasters_.push_back(coasters_[i]);
       ++n;
     }
     empty_ = coasters_[empty];
@@ -153,8 +154,10 @@ class SwapHard : public Task {
         if (ok) {  // whichever toy is taken first becomes A
           ja_ = e.object;
           jb_ = e.object == toys_[0] ? toys_[1] : toys_[0];
-          ja0_ = e.other;
-          jb0_ = w.support_of(jb_);
+          // Their coasters at the start: a toy can slip off its coaster before it is taken
+          // (World::slip_probability), and the coaster the task means is still the one it sat on.
+          ja0_ = start_coaster(ja_);
+          jb0_ = start_coaster(jb_);
         }
         decide(ok, "grasp " + w.object(e.object).spec.name, e.frame);
       }
@@ -186,7 +189,9 @@ class SwapHard : public Task {
   }
 
  private:
-  std::vector<int> coasters_, toys_;
+  int start_coaster(int toy) const { return toy == toys_[0] ? toy_start_coasters_[0] : toy_start_coasters_[1]; }
+
+  std::vector<int> coasters_, toys_, toy_start_coasters_;
   int empty_ = -1;
   int a_ = -1, b_ = -1, a0_ = -1, b0_ = -1;      // the expert's plan
   int ja_ = -1, jb_ = -1, ja0_ = -1, jb0_ = -1;  // the judge's view (whatever the robot did)

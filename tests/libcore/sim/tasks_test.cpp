@@ -345,6 +345,16 @@ TEST(Tasks, AToySqueezedOutOfTheFingersIsTakenAgainWhereItLanded) {
                                                           [](const GraspAttempt& g) { return !g.grasped; })));
     if (longest_run <= 3) EXPECT_TRUE(r.success) << "seed " << seed;
   }
+  // A toy that slipped off its coaster before it was taken still has that coaster as its
+  // original one: the judge must not take the table it was grasped from instead (before the fix,
+  // seeds 39 and 59 at 0.5 slid the first toy off its coaster, B then went onto that coaster,
+  // rightly, and was judged wrong).
+  for (uint64_t seed = 20; seed < 60; ++seed) {
+    int run = 0, longest_run = 0;
+    const TrialResult r = swap_hard_expert(seed, {}, {}, 0.5);
+    for (const GraspAttempt& g : r.grasp_attempts) longest_run = std::max(longest_run, run = g.grasped ? 0 : run + 1);
+    if (longest_run <= 3) EXPECT_TRUE(r.success) << "seed " << seed << " at 0.5";
+  }
   // About 86 closings at 0.3 slip 26 +- 4.3: the bounds are over 2.5 standard deviations out.
   EXPECT_GE(slips, 15);
   EXPECT_LE(slips, 37);
