@@ -129,6 +129,10 @@ void register_deploy(CLI::App& root, CommandList& commands) {
                   "Diagnostic, not the benchmark: a closing also takes an object up to this far outside the grasp box, "
                   "centred, so later decisions are scored apart from grasp precision (table rows say so)")
       ->check(CLI::Range(0.0, 100.0))->capture_default_str();
+  app->add_option("--slip-probability", o.slip_probability,
+                  "A disturbance, not the benchmark: each closing squeezes its object 30-45 mm out of the fingers with this "
+                  "probability, to see whether the policy takes it again (table rows say so)")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_flag("--depth-noise", o.depth_noise,
                "Add the depth artefacts of sim record --depth-noise (deploy under the sensing the demonstrations had)");
   app->add_option("--compare", a->compare, "Print these reports side by side (Table I layout) and exit")->expected(1, -1);

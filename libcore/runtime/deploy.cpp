@@ -140,6 +140,9 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   eo.sim.idle_stop_s = o.idle_stop_s;
   if (o.grasp_assist_m < 0) throw Error("--grasp-assist-mm must be >= 0", ErrorContext{"", {}, "grasp_assist_m", "0 is the real grasp"});
   eo.sim.grasp_assist_m = o.grasp_assist_m;
+  if (o.slip_probability < 0 || o.slip_probability > 1)
+    throw Error("--slip-probability must be in [0, 1]", ErrorContext{"", {}, "slip_probability", "0 is no slip"});
+  eo.sim.slip_probability = o.slip_probability;
   eo.sim.depth_noise.enabled = o.depth_noise;
 
   DeployRuntime runtime(policy, o.runtime);
@@ -163,6 +166,7 @@ DeployReport run_deploy(const DeployOptions& o, ChunkPolicy& policy) {
   r.seed = o.seed;
   r.max_episode_s = eo.sim.max_episode_s;
   r.grasp_assist_m = o.grasp_assist_m;
+  r.slip_probability = o.slip_probability;
   r.depth_noise = o.depth_noise;
   ProgressBar bar("deploy " + o.task, o.trials, "trials", o.progress);
   std::vector<sim::TrialResult> results;

@@ -26,6 +26,9 @@ struct DeployOptions {
   // sim::SimOptions::grasp_assist_m: a diagnostic that scores decisions apart from the grasp's
   // precision (docs/metrics.md, "The grasp assist"). 0: the real grasp, as in every benchmark.
   double grasp_assist_m = 0;
+  // sim::SimOptions::slip_probability: closings that squeeze the object out of the fingers (a
+  // disturbance that tests whether a policy takes it again). 0: none, as in every benchmark.
+  double slip_probability = 0;
   // sim::SimOptions::depth_noise: the depth artefacts `sim record --depth-noise` adds. A policy
   // should be deployed under the sensing its demonstrations were recorded with: the tracker's
   // points, and so the object tokens, depend on where depth is missing.

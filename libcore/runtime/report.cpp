@@ -15,11 +15,17 @@ namespace histpol::runtime {
 namespace {
 
 // A report's row in the tables: its label, or the policy name when it has none.
-// A row scored with the grasp assist says so wherever it is printed: it is a diagnostic, not the benchmark.
+// A row scored with the grasp assist or under slips says so wherever it is printed: neither is the benchmark.
 std::string row_name(const DeployReport& r) {
-  const std::string name = r.label.empty() ? r.policy : r.label;
-  if (r.grasp_assist_m <= 0) return name;
-  return name + " [grasp assist " + std::to_string(static_cast<int>(std::lround(1000.0 * r.grasp_assist_m))) + " mm]";
+  std::string name = r.label.empty() ? r.policy : r.label;
+  if (r.grasp_assist_m > 0)
+    name += " [grasp assist " + std::to_string(static_cast<int>(std::lround(1000.0 * r.grasp_assist_m))) + " mm]";
+  if (r.slip_probability > 0) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, " [slip %g]", r.slip_probability);
+    name += buf;
+  }
+  return name;
 }
 
 // Successful trials: counted from the per-trial records, or from SR x trials without them.
@@ -246,7 +252,7 @@ nlohmann::json DeployReport::to_json() const {
           {"task", task}, {"tracking", tracking}, {"track_step", track_step}, {"latency_frames", latency_frames},
           {"lag_fill", lag_fill}, {"act_latent", act_latent},
           {"inference_every", inference_every}, {"ensemble", ensemble}, {"preload", preload}, {"seed", seed},
-          {"max_episode_s", max_episode_s}, {"grasp_assist_m", grasp_assist_m}, {"depth_noise", depth_noise}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
+          {"max_episode_s", max_episode_s}, {"grasp_assist_m", grasp_assist_m}, {"slip_probability", slip_probability}, {"depth_noise", depth_noise}, {"metrics", metrics_json(metrics)}, {"policy_hz", policy_hz}, {"tracker_hz", tracker_hz},
           {"runtime_hz", runtime_hz}, {"lag_frames", {{"mean", lag_mean}, {"max", lag_max}}}, {"queries", queries},
           {"steps", steps}, {"frames", frames}, {"rejected_chunks", rejected_chunks}, {"starved_steps", starved_steps},
           {"missing_frames", missing_frames}, {"safety", safety.to_json()}, {"grasps", grasps_json(grasps())},
@@ -277,6 +283,7 @@ DeployReport DeployReport::from_json(const nlohmann::json& j) {
     r.seed = j.at("seed");
     r.max_episode_s = j.value("max_episode_s", 0.0);  // absent in reports written before it existed
     r.grasp_assist_m = j.value("grasp_assist_m", 0.0);  // likewise
+    r.slip_probability = j.value("slip_probability", 0.0);  // likewise
     r.depth_noise = j.value("depth_noise", false);      // likewise
     r.metrics = metrics_from(j.at("metrics"));
     r.policy_hz = j.at("policy_hz");

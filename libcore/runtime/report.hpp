@@ -47,6 +47,7 @@ struct DeployReport {
   uint64_t seed = 0;                // trial k ran on seed + k
   double max_episode_s = 0;         // the trials' time limit (robot phase)
   double grasp_assist_m = 0;        // the simulator's grasp assist (a diagnostic; 0: the real grasp)
+  double slip_probability = 0;      // the simulator's slips (a disturbance; 0: none)
   bool depth_noise = false;         // the simulator's depth artefacts (as sim record --depth-noise)
   sim::Metrics metrics;
   std::vector<TrialReport> trials;

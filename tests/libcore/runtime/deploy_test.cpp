@@ -277,6 +277,28 @@ TEST(Deploy, TheGraspAssistIsReportedAndANegativeOneRefused) {
   EXPECT_THROW(run_deploy(o, probe), Error);
 }
 
+// Under --slip-probability the world squeezes objects out of the fingers; the report and its
+// table rows say so, and a probability outside [0, 1] is refused. The scripted expert takes a
+// slipped object again, so at 0.5 its closings include empty ones and every toy is taken.
+TEST(Deploy, SlipsAreReportedAndTheExpertTakesASlippedToyAgain) {
+  DeployOptions o = quick("swap_hard", 3);
+  o.slip_probability = 0.5;
+  o.seed = 0;
+  o.runtime.inference_every = 1;
+  ExpertChunkPolicy expert(expert_policy_spec("swap_hard", kWidth, kHeight));
+  const DeployReport r = run_deploy(o, expert);
+  EXPECT_DOUBLE_EQ(r.slip_probability, 0.5);
+  EXPECT_DOUBLE_EQ(DeployReport::from_json(r.to_json()).slip_probability, 0.5);
+  EXPECT_NE(format_table({r}).find("[slip 0.5]"), std::string::npos) << format_table({r});
+  int empty = 0, grasped = 0;
+  for (const TrialReport& t : r.trials)
+    for (const auto& g : t.grasp_attempts) (g.grasped ? grasped : empty) += 1;
+  EXPECT_GT(empty, 0);
+  EXPECT_GE(grasped, 9);
+  o.slip_probability = 1.5;
+  EXPECT_THROW(run_deploy(o, expert), Error);
+}
+
 TEST(Deploy, RecordWritesEveryRolloutAsAValidStoreEpisode) {
   const fs::path store_dir = temp_dir("record");
   ProbePolicy probe(probe_spec("add_salt"));
