@@ -309,18 +309,15 @@ void World::step_hand(const HandCommand& cmd, int frame, std::vector<Event>& eve
 }
 
 bool World::start_slip(int i) {
-  constexpr double kMinM = 0.030, kMaxM = 0.045;       // out of GraspBox across the palm (20 mm)
-  constexpr double kSpreadRad = 30.0 * M_PI / 180.0;   // around the palm axis
+  constexpr double kMinM = 0.030, kMaxM = 0.045;       // out of GraspBox whichever way (20 mm across the palm)
   constexpr double kMaxTurnRad = 25.0 * M_PI / 180.0;
   constexpr double kClearanceM = 0.005;                // from every other object it could hit
   constexpr double kReachMarginM = 0.03;               // inside the TCP box, so it can be taken again
   const ObjectState& o = objects_[i];
   const Vec3 from = pose(i).translation();
-  const Vec3 palm = robot.tcp.linear().col(0);
-  const double palm_yaw = std::atan2(palm.y(), palm.x());
   for (int attempt = 0; attempt < 8; ++attempt) {
-    const double side = slip_rng.uniform() < 0.5 ? 0.0 : M_PI;
-    const double yaw = palm_yaw + side + slip_rng.uniform(-1.0, 1.0) * kSpreadRad;
+    // Any direction: squeezed out across the palm, or pushed ahead of the finger that touched first.
+    const double yaw = slip_rng.uniform(0.0, 2 * M_PI);
     const double distance = slip_rng.uniform(kMinM, kMaxM);
     const double turn = slip_rng.uniform(-1.0, 1.0) * kMaxTurnRad;
     const Vec3 delta(distance * std::cos(yaw), distance * std::sin(yaw), 0.0);

@@ -175,8 +175,8 @@ class World {
   std::optional<Vec3> assisted_grasp_offset_tcp_m;
   // Missed grasps for demonstrations (histpol sim record --slip-probability): with this
   // probability a closing that would take an object squeezes it out from between the fingers
-  // instead, as an object held off its centre squirts away. It slides 30-45 mm across the palm
-  // (TCP x, either way, within 30 degrees) and turns up to 25 degrees over kSlipFrames steps, onto
+  // instead, as an object held off its centre squirts away or one finger touching first pushes it
+  // ahead. It slides 30-45 mm in any horizontal direction and turns up to 25 degrees over kSlipFrames steps, onto
   // whatever is under it there, and the fingers close on nothing. The expert sees the empty
   // fingers and takes it again (expert.hpp), so the recording shows a retry in which every
   // command is the right one for what the cameras see. 0 (the default): no draw, no slip.
