@@ -32,7 +32,7 @@
 #        --regrasp-probability: the share of the expert's picks that first miss beside the object,
 #        then open and take it; default 0). SLIP (sim record --slip-probability: the share of
 #        closings that squeeze the object out of the fingers, which the expert then takes again;
-#        default 0).
+#        default 0). Demonstrations that failed their task are left out (dataset --successful-only).
 # Reports land in OUT/<task>/reports/*.json; the tables are printed and written to OUT/tables.txt,
 # training wall times to OUT/<task>/train_times.txt.
 set -euo pipefail
@@ -80,15 +80,15 @@ for task in $tasks; do
     "$histpol" sim record --task "$task" --episodes "$demos" --seed 0 --depth-noise --regrasp-probability "$regrasp" --slip-probability "$slip" --out "$d/rec" --quiet
     "$histpol" ingest "$d/rec" --out "$d/store" --quiet
     "$histpol" track "$d/store" -K "$points" --sampling "$sampling" --quiet
-    "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 $fit $image_flags --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds" --val-frac 0.1 --successful-only $fit $image_flags --quiet
   fi
   if [ ! -f "$d/ds_oracle/dataset.json" ]; then
     "$histpol" track-eval "$d/store" --write-oracle oracle
-    "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 $fit $image_flags --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds_oracle" --tracks oracle --val-frac 0.1 --successful-only $fit $image_flags --quiet
   fi
   # FIT fits the action box for clouds too; the clouds stay cropped to the fixed workspace box.
   if [[ " $policies " == *rise* ]] && [ ! -f "$d/ds_cloud/dataset.json" ]; then
-    "$histpol" dataset "$d/store" --out "$d/ds_cloud" --obs cloud --voxel-m "$cloud_voxel" --val-frac 0.1 $fit --quiet
+    "$histpol" dataset "$d/store" --out "$d/ds_cloud" --obs cloud --voxel-m "$cloud_voxel" --val-frac 0.1 --successful-only $fit --quiet
   fi
   "$histpol" track-eval "$d/store" --json > "$d/track_eval_3d.json"
   # ACT: no tracks, so no SE(3) augmentation (its image cannot move with the actions). The
