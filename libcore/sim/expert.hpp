@@ -1,7 +1,9 @@
 // The scripted expert: a stand-in for haptic teleoperation (RH20T-style). It walks the task's
 // program, compiles each skill into minimum-jerk segments between waypoints, varies its speed
-// per episode, adds small pose noise and short pauses, and emits 10 Hz TCP commands. By default
-// it always takes the correct option; `random_decisions` picks options uniformly instead.
+// per episode, adds small pose noise and short pauses, and emits 10 Hz TCP commands. After each
+// pick's closing it checks its fingers, and takes an object that slipped out
+// (World::slip_probability) again where it lies. By default it always takes the correct option;
+// `random_decisions` picks options uniformly instead.
 #pragma once
 
 #include <deque>

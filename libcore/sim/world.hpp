@@ -173,13 +173,14 @@ class World {
   // Where the grasp point was in the TCP frame when the last step's grasp needed the assist
   // (before it was centred); empty when that step's grasp, if any, did not.
   std::optional<Vec3> assisted_grasp_offset_tcp_m;
-  // Missed grasps for demonstrations (histpol sim record --slip-probability): with this
-  // probability a closing that would take an object squeezes it out from between the fingers
-  // instead, as an object held off its centre squirts away or one finger touching first pushes it
-  // ahead. It slides 30-45 mm in any horizontal direction and turns up to 25 degrees over kSlipFrames steps, onto
-  // whatever is under it there, and the fingers close on nothing. The expert sees the empty
-  // fingers and takes it again (expert.hpp), so the recording shows a retry in which every
-  // command is the right one for what the cameras see. 0 (the default): no draw, no slip.
+  // Missed grasps (histpol sim record / deploy --slip-probability): with this probability a
+  // closing that would take an object squeezes it out from between the fingers instead, as an
+  // object held off its centre squirts away or one finger touching first pushes it ahead. It
+  // slides 30-45 mm in any horizontal direction and turns up to 25 degrees over kSlipFrames
+  // steps, onto whatever is under it there, and the fingers close on nothing. The expert sees
+  // the empty fingers and takes it again (expert.hpp), so a recording shows a retry in which
+  // every command is the right one for what the cameras see; at deployment it tests whether a
+  // policy does the same. 0 (the default): no draw, no slip.
   double slip_probability = 0;
   Rng slip_rng{0};
   int slips = 0;  // closings that slipped so far
@@ -202,8 +203,8 @@ class World {
   void settle(double dt, int frame, std::vector<Event>& events);
   void detect_pour_and_scoop(int frame, std::vector<Event>& events);
   int container_under(const Vec3& p, int exclude) const;
-  // Starts object i's slip out of the closing fingers; false (and no slip) when every direction
-  // drawn would push it into another object or off the table.
+  // Starts object i's slip out of the closing fingers; false (and no slip) when each of eight
+  // draws would push it into another object or out of the TCP's reach.
   bool start_slip(int i);
   void advance_slide();
 
