@@ -15,6 +15,10 @@ constexpr double kOpenMargin = 0.03;
 constexpr double kMissMin = 0.030, kMissMax = 0.045;
 constexpr double kMissLift = 0.04;  // how far it lifts before it sees the fingers are empty
 
+// The finger gap the expert opens to around an object: its grasp width plus a margin, within the
+// gripper's 95 mm.
+double open_width(const Shape& shape) { return std::min(0.095, shape.grasp_width + kOpenMargin); }
+
 Pose lifted(const Pose& p, double dz) {
   Pose q = p;
   q.translation().z() += dz;
@@ -87,7 +91,7 @@ void Expert::compile(const Skill& sk, const World& w) {
       if (o.shape.grasp_half_length > 0 && opts_.handle_grasp_spread_m > 0)  // no draw otherwise: demos stay as they were
         grasp_local.x() += rng_.uniform(-1.0, 1.0) * std::min(opts_.handle_grasp_spread_m, o.shape.grasp_half_length);
       const Pose grasp = make_pose(T * grasp_local, top_down(yaw));
-      const double open = std::min(0.095, o.shape.grasp_width + kOpenMargin);
+      const double open = open_width(o.shape);
       Pose approach = lifted(grasp, kApproachHeight);
       if (opts_.approach_offset_m > 0) {  // no draw otherwise: demos stay as they were
         const double r = opts_.approach_offset_m * std::sqrt(rng_.uniform(0.0, 1.0));
@@ -127,7 +131,7 @@ void Expert::compile(const Skill& sk, const World& w) {
         if (pending_pause_s_ > 0) wait(pending_pause_s_);
       } else {  // it slipped out: lift clear, open over where it was, and take it where it is now
         ++retries_;
-        const double open = std::min(0.095, w.object(sk.object).shape.grasp_width + kOpenMargin);
+        const double open = open_width(w.object(sk.object).shape);
         move_to(lifted(cmd_pose_, kMissLift), cmd_width_, 0.4, false);
         wait(0.2);
         set_width(open, 0.3);
@@ -146,7 +150,7 @@ void Expert::compile(const Skill& sk, const World& w) {
       const double carry = std::max(kApproachHeight, 0.16 - (tcp_goal.translation().z() - h));
       move_to(lifted(tcp_goal, carry), cmd_width_, 0.7);
       move_to(tcp_goal, cmd_width_, 0.6, false);
-      set_width(std::min(0.095, o.shape.grasp_width + kOpenMargin), 0.3);
+      set_width(open_width(o.shape), 0.3);
       wait(0.1);
       move_to(lifted(tcp_goal, kApproachHeight), cmd_width_, 0.6);
       break;
