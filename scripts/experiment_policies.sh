@@ -26,7 +26,9 @@
 #        (docs/results.md, "The main job") is IMAGE=96x72 BATCH=16.
 #        POINTS (tracked points per object, default 5) and SAMPLING (random | farthest, default
 #        random) go to histpol track; NO_IMAGE=1 trains the history-aware image policies without
-#        the image (policy.use_image false) and SHAPE=1 with track.object_shape. swap_hard's best
+#        the image (policy.use_image false), SHAPE=1 with track.object_shape, and ANCHORS=1 HistACT
+#        with policy.act_object_anchors (its positions as offsets from a chosen object; HistACT
+#        only, so not with hist_dp in POLICIES). swap_hard's best
 #        50-demonstration run: TASKS=swap_hard STEPS=16000 SE3=0.03 START=0.25 NO_IMAGE=1 POINTS=10
 #        SAMPLING=farthest POLICIES="hist_act hist_act_nodrop" TRIALS=100. REGRASP (sim record
 #        --regrasp-probability: the share of the expert's picks that first miss beside the object,
@@ -61,7 +63,11 @@ slip=${SLIP:-0}
 policy_keys=()
 [ "${NO_IMAGE:-0}" = 1 ] && policy_keys+=('"use_image": false')
 [ "${SHAPE:-0}" = 1 ] && policy_keys+=('"track": {"object_shape": true}')
-# The history-aware image policies' "policy" block (empty without NO_IMAGE and SHAPE).
+if [ "${ANCHORS:-0}" = 1 ]; then
+  case " ${POLICIES:-} " in *" hist_dp "*) echo "ANCHORS=1 applies to HistACT only: leave hist_dp out of POLICIES" >&2; exit 2 ;; esac
+  policy_keys+=('"act_object_anchors": true')
+fi
+# The history-aware image policies' "policy" block (empty without NO_IMAGE, SHAPE and ANCHORS).
 hist_policy=$(IFS=,; [ ${#policy_keys[@]} -gt 0 ] && printf '"policy": {%s}, ' "${policy_keys[*]}" || true)
 image_flags="--image-width ${image%x*} --image-height ${image#*x}"
 fit_m=${FIT-0.05}

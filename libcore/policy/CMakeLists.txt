@@ -5,6 +5,7 @@ add_library(histpol_policy
   batch.cpp
   track_encoder.cpp
   object_shape_encoder.cpp
+  object_anchor.cpp
   image_encoder.cpp
   cloud_encoder.cpp
   observation_tokens.cpp

@@ -56,6 +56,10 @@ ActPolicy::ActPolicy(const PolicyConfig& c)
     latent_out_proj = std::make_unique<nn::Linear>(c.act_latent_dim, c.d_model);
     register_module("latent_out_proj", *latent_out_proj);
   }
+  if (c.act_object_anchors) {
+    anchor = std::make_unique<ObjectAnchor>(c.d_model);
+    register_module("anchor", *anchor);
+  }
 }
 
 Var ActPolicy::forward(const Batch& b, const Var& latent) const {
@@ -69,7 +73,14 @@ Var ActPolicy::forward(const Batch& b, const Var& latent) const {
   const Var memory = encoder.forward(t.tokens, t.padding);
   const Var queries = ag::expand(ag::reshape(query_embed, {1, config_.horizon, config_.d_model}),
                                  {b.size, config_.horizon, config_.d_model});
-  return action_head.forward(decoder.forward(queries, memory, false, ag::Tensor(), t.padding));
+  const Var decoded = decoder.forward(queries, memory, false, ag::Tensor(), t.padding);
+  const Var actions = action_head.forward(decoded);
+  if (!anchor) return actions;
+  // The object tokens end the sequence (the latent token, if any, is prepended).
+  const int64_t L = memory.size(1), N = config_.num_objects;
+  const Var xyz = anchor->anchor(decoded, ag::slice(memory, 1, L - N, L), Var(b.object_position));  // [B, H, 3]
+  const Var rest(ag::Tensor::zeros({b.size, config_.horizon, config_.action_dim - 3}, xyz.dtype()));
+  return actions + ag::concat({xyz, rest}, 2);
 }
 
 Var ActPolicy::kl_to_standard_normal(const ActStyleEncoder::Posterior& q) {

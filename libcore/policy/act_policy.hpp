@@ -3,12 +3,14 @@
 // action chunk, trained with an L1 loss. ACT's CVAE style latent is optional (act_latent_dim):
 // off, the chunk regresses the demonstrations' median, which averages two ways of acting from
 // the same observation; on, a latent token carries which way, and inference sets it to zero
-// (ACT's) or to one prior draw per trial.
+// (ACT's) or to one prior draw per trial. With act_object_anchors the chunk's positions are
+// offsets from a soft choice of object (object_anchor.hpp).
 #pragma once
 
 #include <memory>
 
 #include "libcore/nn/transformer.hpp"
+#include "libcore/policy/object_anchor.hpp"
 #include "libcore/policy/observation_tokens.hpp"
 #include "libcore/policy/policy.hpp"
 
@@ -55,6 +57,7 @@ class ActPolicy : public Policy {
   nn::Linear action_head;
   std::unique_ptr<ActStyleEncoder> style_encoder;  // "cvae", with act_latent_dim > 0
   std::unique_ptr<nn::Linear> latent_out_proj;      // z -> its token
+  std::unique_ptr<ObjectAnchor> anchor;             // act_object_anchors
 };
 
 }  // namespace histpol::policy

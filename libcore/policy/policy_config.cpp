@@ -36,6 +36,7 @@ nlohmann::json PolicyConfig::to_json() const {
           {"act_cvae_layers", act_cvae_layers},
           {"act_kl_weight", act_kl_weight},
           {"act_latent_inference", act_latent_inference},
+          {"act_object_anchors", act_object_anchors},
           {"track",
            {{"patch", track.patch},
             {"dim", track.dim},
@@ -80,7 +81,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   if (!j.is_object()) throw Error("a policy config must be a JSON object", in_file(where));
   reject_unknown(j, {"policy", "horizon", "action_dim", "proprio_dim", "use_proprio", "obs", "image_width", "image_height", "use_image", "wrist_camera", "num_objects",
                      "points_per_object", "d_model", "heads", "encoder_layers", "decoder_layers", "ffn", "dropout",
-                     "cnn_channels", "act_latent_dim", "act_cvae_layers", "act_kl_weight", "act_latent_inference", "track", "diffusion_train_steps", "diffusion_inference_steps", "diffusion_hidden",
+                     "cnn_channels", "act_latent_dim", "act_cvae_layers", "act_kl_weight", "act_latent_inference", "act_object_anchors", "track", "diffusion_train_steps", "diffusion_inference_steps", "diffusion_hidden",
                      "cloud_voxel_m", "max_cloud_tokens"},
                  where, "");
   PolicyConfig c;
@@ -107,6 +108,7 @@ PolicyConfig PolicyConfig::from_json(const nlohmann::json& j, const std::string&
   read(j, "act_cvae_layers", c.act_cvae_layers, where);
   read(j, "act_kl_weight", c.act_kl_weight, where);
   read(j, "act_latent_inference", c.act_latent_inference, where);
+  read(j, "act_object_anchors", c.act_object_anchors, where);
   read(j, "diffusion_train_steps", c.diffusion_train_steps, where);
   read(j, "diffusion_inference_steps", c.diffusion_inference_steps, where);
   read(j, "diffusion_hidden", c.diffusion_hidden, where);
@@ -162,6 +164,10 @@ void PolicyConfig::validate(const std::string& where) const {
   if (act_kl_weight < 0) fail("act_kl_weight", "must be >= 0");
   if (act_latent_inference != "zero" && act_latent_inference != "sample")
     fail("act_latent_inference", "must be \"zero\" or \"sample\" (got '" + act_latent_inference + "')");
+  if (act_object_anchors && policy != "hist-act")
+    fail("act_object_anchors", "anchors HistACT's actions to the tracked objects: it applies to hist-act only, not '" + policy + "'");
+  if (act_object_anchors && !track.object_position)
+    fail("act_object_anchors", "needs track.object_position true: the anchors are the objects' current positions");
   if (track.patch < 1) fail("track.patch", "must be >= 1");
   if (track.dim < 8 || track.dim % track.heads != 0) fail("track.dim", "must be >= 8 and divisible by track.heads");
   if (track.history_window < 0) fail("track.history_window", "must be >= 0 (0 = the full history)");

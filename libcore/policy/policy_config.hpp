@@ -82,6 +82,10 @@ struct PolicyConfig {
   // trial, held for all its queries, so a trial commits to one way of acting; the mean of two
   // ways can lie between them). A deploy-time choice: histpol deploy --act-latent.
   std::string act_latent_inference = "zero";
+  // hist-act: each action query's TCP position is an offset from a soft choice among the objects'
+  // current positions, or from none (object_anchor.hpp). Off (the paper's head, and every run
+  // before it existed), the position is regressed directly. Needs track.object_position.
+  bool act_object_anchors = false;
   TrackEncoderConfig track;
   // Diffusion heads (hist-dp, hist-rise, dp, rise).
   int diffusion_train_steps = 100;
