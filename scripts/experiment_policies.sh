@@ -29,8 +29,9 @@
 #        the image (policy.use_image false), SHAPE=1 with track.object_shape, and ANCHORS=1 HistACT
 #        with policy.act_object_anchors (its positions as offsets from a chosen object; HistACT
 #        only, so not with hist_dp in POLICIES). swap_hard's best
-#        50-demonstration run: TASKS=swap_hard STEPS=16000 SE3=0.03 START=0.25 NO_IMAGE=1 POINTS=10
-#        SAMPLING=farthest POLICIES="hist_act hist_act_nodrop" TRIALS=100. REGRASP (sim record
+#        50-demonstration run (DA 96.5 %): TASKS=swap_hard STEPS=16000 SE3=0.05 START=0.25 NO_IMAGE=1
+#        POINTS=10 SAMPLING=farthest ANCHORS=1 SHAPE=1 POLICIES="hist_act hist_act_nodrop"
+#        TRIALS=200. REGRASP (sim record
 #        --regrasp-probability: the share of the expert's picks that first miss beside the object,
 #        then open and take it; default 0). SLIP (sim record --slip-probability: the share of
 #        closings that squeeze the object out of the fingers, which the expert then takes again;
