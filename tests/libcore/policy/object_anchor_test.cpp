@@ -2,6 +2,8 @@
 // anchor must be the weighted object position (none adding nothing), have exact gradients, be
 // named and configured as documented, and let a policy reach an object on layouts it was not
 // trained on, which the directly regressed position does not.
+#include "libcore/policy/object_anchor.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -11,7 +13,6 @@
 #include "libcore/base/error.hpp"
 #include "libcore/nn/init.hpp"
 #include "libcore/policy/act_policy.hpp"
-#include "libcore/policy/object_anchor.hpp"
 #include "tests/libcore/policy/policy_fixtures.hpp"
 
 namespace histpol::policy {
@@ -50,12 +51,14 @@ TEST(ObjectAnchor, TheAnchorIsTheWeightedObjectPositionAndNoneAddsNothing) {
       for (int k = 0; k < 3; ++k) {
         double expected = 0;
         for (int i = 0; i < N; ++i) expected += wq[i] * p[(b * N + i) * 3 + k];
-        EXPECT_NEAR(a[(b * H + q) * 3 + k], expected, 1e-5) << "sample " << b << " query " << q << " axis " << k;
+        EXPECT_NEAR(a[(b * H + q) * 3 + k], expected, 1e-5)
+            << "sample " << b << " query " << q << " axis " << k;
       }
     }
   // All the weight on "none" (its bias far above every score): the anchor is the origin.
   anchor.none.bias.data().fill(60.0);
-  for (double x : anchor.anchor(queries, objects, positions).data().to_vector()) EXPECT_NEAR(x, 0.0, 1e-6);
+  for (double x : anchor.anchor(queries, objects, positions).data().to_vector())
+    EXPECT_NEAR(x, 0.0, 1e-6);
 }
 
 TEST(ObjectAnchor, JacobianMatchesFiniteDifferences) {
@@ -67,7 +70,8 @@ TEST(ObjectAnchor, JacobianMatchesFiniteDifferences) {
   ag::Var positions(Tensor::from_values({2, 4, 3}, uniform(24, 7), DType::kF64), true);
   std::vector<ag::Var> leaves = {queries, objects, positions};
   for (ag::Var* p : anchor.parameters()) leaves.push_back(*p);
-  const auto r = ag::check_jacobian(leaves, [&] { return anchor.anchor(queries, objects, positions); });
+  const auto r =
+      ag::check_jacobian(leaves, [&] { return anchor.anchor(queries, objects, positions); });
   EXPECT_TRUE(r.ok) << r.report;
   EXPECT_GT(r.checked, 200);
 }
@@ -83,9 +87,11 @@ TEST(ObjectAnchor, ParametersAreNamedAndTheKeyRoundTripsAndIsRefusedWhereItCanno
   ActPolicy policy(anchored_config(true));
   std::vector<std::string> names;
   for (const auto& [n, v] : policy.named_parameters()) names.push_back(n);
-  for (const char* expected : {"anchor.query.weight", "anchor.key.bias", "anchor.none.weight", "anchor.none.bias"})
+  for (const char* expected :
+       {"anchor.query.weight", "anchor.key.bias", "anchor.none.weight", "anchor.none.bias"})
     EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
-  for (const auto& [n, v] : ActPolicy(anchored_config(false)).named_parameters()) EXPECT_EQ(n.find("anchor"), std::string::npos) << n;
+  for (const auto& [n, v] : ActPolicy(anchored_config(false)).named_parameters())
+    EXPECT_EQ(n.find("anchor"), std::string::npos) << n;
 
   EXPECT_TRUE(PolicyConfig::from_json(anchored_config(true).to_json()).act_object_anchors);
   nlohmann::json old = anchored_config(true).to_json();
@@ -121,10 +127,13 @@ dataset::Sample reach(const PolicyConfig& c, std::mt19937& rng) {
   for (auto& o : centre) o[0] = place(rng), o[1] = place(rng), o[2] = 0.5f * place(rng);
   for (int o = 0; o < 2; ++o)
     for (int k = 0; k < c.points_per_object; ++k)
-      for (int a = 0; a < 3; ++a) s.track_position[(o * c.points_per_object + k) * 3 + a] = centre[o][a] + (a == 1 ? 0.01f * k : 0.f);
+      for (int a = 0; a < 3; ++a)
+        s.track_position[(o * c.points_per_object + k) * 3 + a] =
+            centre[o][a] + (a == 1 ? 0.01f * k : 0.f);
   s.actions.assign(static_cast<size_t>(c.horizon) * 10, 0.f);
   for (int q = 0; q < c.horizon; ++q)
-    for (int a = 0; a < 3; ++a) s.actions[q * 10 + a] = centre[0][a] + (a == 0 ? 0.1f : 0.f) + (a == 1 ? 0.01f : 0.f);
+    for (int a = 0; a < 3; ++a)
+      s.actions[q * 10 + a] = centre[0][a] + (a == 0 ? 0.1f : 0.f) + (a == 1 ? 0.01f : 0.f);
   return s;
 }
 
@@ -144,14 +153,18 @@ double held_out_reach_error(bool anchors) {
   double error = 0;
   for (int i = 0; i < b.size; ++i)
     for (int q = 0; q < c.horizon; ++q)
-      for (int a = 0; a < 3; ++a) error += std::abs(predicted[(i * c.horizon + q) * 10 + a] - held_out[i].actions[q * 10 + a]);
+      for (int a = 0; a < 3; ++a)
+        error +=
+            std::abs(predicted[(i * c.horizon + q) * 10 + a] - held_out[i].actions[q * 10 + a]);
   return error / (b.size * c.horizon * 3);
 }
 
 TEST(ObjectAnchor, APolicyReachesAnObjectOnLayoutsItWasNotTrainedOn) {
   const double with = held_out_reach_error(true), without = held_out_reach_error(false);
-  EXPECT_LT(with, 0.03) << "anchored: the choice of object plus a constant offset holds for any layout";
-  EXPECT_GT(without, 2 * with) << "regressed directly from 12 layouts, the position does not generalise as well";
+  EXPECT_LT(with, 0.03)
+      << "anchored: the choice of object plus a constant offset holds for any layout";
+  EXPECT_GT(without, 2 * with)
+      << "regressed directly from 12 layouts, the position does not generalise as well";
   RecordProperty("held_out_error_with", std::to_string(with));
   RecordProperty("held_out_error_without", std::to_string(without));
   std::printf("held-out reach error (normalised): anchored %.4f, regressed %.4f\n", with, without);
