@@ -61,6 +61,20 @@ int run_evaluate(EvaluateArgs& a) {
     print_grasp_row("first closing, from the start", g.from_start);
     print_grasp_row("  ... where the start closes", g.from_start_predicted_close);
   }
+  if (!r.anchors.choices.empty()) {
+    const auto& c = r.anchors;
+    std::printf("  object anchors: the largest weight of each chunk step (columns) by the object nearest the demonstrated TCP\n"
+                "  (horizontally within %.0f mm, rows); %.1f %% of %lld steps chose an object there (or none where none is); strips in %s\n",
+                trainers::AnchorProbe::kAtObjectM * 1e3, c.agreement * 100, static_cast<long long>(c.total), a.options.anchors_png.c_str());
+    std::printf("    %-14s", "at \\ chosen");
+    for (const auto& name : c.choices) std::printf(" %10s", name.c_str());
+    std::printf("  %s\n", "mean weight on the row's choice");
+    for (size_t d = 0; d < c.choices.size(); ++d) {
+      std::printf("    %-14s", c.choices[d].c_str());
+      for (int64_t v : c.steps[d]) std::printf(" %10lld", static_cast<long long>(v));
+      std::printf("  %.2f\n", c.weight_on_demonstrated[d]);
+    }
+  }
   if (!r.denoising.empty()) {
     std::printf("  denoising probe, one-step x0 position error (mm) at timestep t, own / another sample's condition:\n");
     for (const auto& l : r.denoising)
@@ -82,6 +96,7 @@ void register_evaluate(CLI::App& root, CommandList& commands) {
       ->check(CLI::IsMember({"truncate", "hold"}));
   app->add_option("--threads", o.threads, "Threads")->check(CLI::Range(1, 64))->capture_default_str();
   app->add_flag("--denoise", o.denoise, "Diffusion policies: one-step denoising error per noise level, with each sample's own and another's condition");
+  app->add_option("--anchors", o.anchors_png, "Anchored HistACT: which object each predicted position is anchored to, as a table and strips in this PNG");
   app->add_flag("--quiet", a->quiet, "No progress bar");
   app->add_flag("--json", a->json, "Print the result as JSON");
   commands.push_back({app, [a] { return run_evaluate(*a); }});

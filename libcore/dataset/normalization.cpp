@@ -21,6 +21,10 @@ namespace {
 double denormalize_coordinate(const Normalization& n, int i, double v) { return (v + 1) / 2 * (n.trans_max[i] - n.trans_min[i]) + n.trans_min[i]; }
 }  // namespace
 
+Eigen::Vector3d Normalization::denormalize_position(const Eigen::Vector3d& p) const {
+  return {denormalize_coordinate(*this, 0, p[0]), denormalize_coordinate(*this, 1, p[1]), denormalize_coordinate(*this, 2, p[2])};
+}
+
 void Normalization::denormalize_action(double* a) const {
   for (int i = 0; i < 3; ++i) a[i] = denormalize_coordinate(*this, i, a[i]);
   a[9] = (a[9] + 1) / 2 * max_gripper_width_m;

@@ -29,6 +29,8 @@ struct Normalization {
   double position_distance_m(const double* a10, const double* b10) const;
   // A base-frame position to the workspace's [-1, 1] (unclipped), as the action's xyz.
   Eigen::Vector3d normalize_position(const Eigen::Vector3d& p_base) const;
+  // Its inverse: a normalised position (an action's xyz, an object's position) in base metres.
+  Eigen::Vector3d denormalize_position(const Eigen::Vector3d& p_normalised) const;
   Eigen::Vector3d normalize_relative_track(const Eigen::Vector3d& displacement_m) const;
   bool in_crop_box(const Eigen::Vector3d& p_base) const;
 

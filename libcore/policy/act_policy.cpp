@@ -2,6 +2,7 @@
 // optional CVAE style latent.
 #include "libcore/policy/act_policy.hpp"
 
+#include "libcore/base/error.hpp"
 #include "libcore/nn/init.hpp"
 #include "libcore/nn/positional.hpp"
 #include "libcore/policy/diffusion_schedule.hpp"
@@ -62,7 +63,7 @@ ActPolicy::ActPolicy(const PolicyConfig& c)
   }
 }
 
-Var ActPolicy::forward(const Batch& b, const Var& latent) const {
+Var ActPolicy::forward(const Batch& b, const Var& latent, Var* anchor_weights) const {
   Tokens t = obs.forward(b);
   if (latent_out_proj) {
     const Var z = latent.defined() ? latent : Var(ag::Tensor::zeros({b.size, config_.act_latent_dim}, t.tokens.dtype()));
@@ -78,7 +79,9 @@ Var ActPolicy::forward(const Batch& b, const Var& latent) const {
   if (!anchor) return actions;
   // The object tokens end the sequence (the latent token, if any, is prepended).
   const int64_t L = memory.size(1), N = config_.num_objects;
-  const Var xyz = anchor->anchor(decoded, ag::slice(memory, 1, L - N, L), Var(b.object_position));  // [B, H, 3]
+  const Var weights = anchor->weights(decoded, ag::slice(memory, 1, L - N, L));
+  if (anchor_weights) *anchor_weights = weights;
+  const Var xyz = ObjectAnchor::anchor_of(weights, Var(b.object_position));  // [B, H, 3]
   const Var rest(ag::Tensor::zeros({b.size, config_.horizon, config_.action_dim - 3}, xyz.dtype()));
   return actions + ag::concat({xyz, rest}, 2);
 }
@@ -98,12 +101,24 @@ Var ActPolicy::loss(const Batch& b) const {
   return ag::l1_loss(forward(b, z), target) + kl_to_standard_normal(q) * config_.act_kl_weight;
 }
 
-ag::Tensor ActPolicy::predict(const Batch& b, uint64_t) const {
-  ag::NoGradGuard no_grad;
-  if (!latent_out_proj || config_.act_latent_inference == "zero") return forward(b).data();
+Var ActPolicy::inference_latent(const Batch& b) const {
+  if (!latent_out_proj || config_.act_latent_inference == "zero") return Var();
   // One draw per rollout: every sample of the batch and every query with this episode seed.
   const ag::Tensor one = gaussian_noise({1, config_.act_latent_dim}, b.episode_seed ^ kPriorSampleSalt, ag::DType::kF32);
-  return forward(b, ag::expand(Var(one), {b.size, config_.act_latent_dim})).data();
+  return ag::expand(Var(one), {b.size, config_.act_latent_dim});
+}
+
+ag::Tensor ActPolicy::predict(const Batch& b, uint64_t) const {
+  ag::NoGradGuard no_grad;
+  return forward(b, inference_latent(b)).data();
+}
+
+ag::Tensor ActPolicy::anchor_weights(const Batch& b) const {
+  if (!anchor) throw Error("this HistACT has no object anchors (policy.act_object_anchors is false)");
+  ag::NoGradGuard no_grad;
+  Var weights;
+  forward(b, inference_latent(b), &weights);
+  return weights.data();
 }
 
 }  // namespace histpol::policy

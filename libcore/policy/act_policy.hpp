@@ -44,11 +44,17 @@ class ActPolicy : public Policy {
   // batch.episode_seed.
   ag::Tensor predict(const Batch& batch, uint64_t seed) const override;
   // [B, horizon, 10]. `latent` [B, act_latent_dim] is the CVAE's z; undefined means z = 0.
-  // Ignored without the CVAE.
-  Var forward(const Batch& batch, const Var& latent = Var()) const;
+  // Ignored without the CVAE. With act_object_anchors and `anchor_weights`, that receives each
+  // query's choice of object, [B, horizon, N + 1] (the last: none).
+  Var forward(const Batch& batch, const Var& latent = Var(), Var* anchor_weights = nullptr) const;
+  // The choice of object behind predict()'s positions, [B, horizon, N + 1] (act_object_anchors
+  // only; `histpol evaluate --anchors`).
+  ag::Tensor anchor_weights(const Batch& batch) const;
   const TrackEncoder* track_encoder() const override { return obs.track_encoder.get(); }
   // KL(N(mean, exp(log_var)) || N(0, I)), summed over the latent and averaged over the batch.
   static Var kl_to_standard_normal(const ActStyleEncoder::Posterior& q);
+  // The latent predict() uses: undefined (z = 0) or one prior draw per batch.episode_seed.
+  Var inference_latent(const Batch& batch) const;
 
   ObservationTokens obs;
   nn::TransformerEncoder encoder;

@@ -26,12 +26,17 @@ Var ObjectAnchor::weights(const Var& queries, const Var& objects) const {
 }
 
 Var ObjectAnchor::anchor(const Var& queries, const Var& objects, const Var& object_position) const {
-  const int64_t N = objects.size(1);
-  if (object_position.ndim() != 3 || object_position.size(1) != N || object_position.size(2) != 3)
+  return anchor_of(weights(queries, objects), object_position);
+}
+
+Var ObjectAnchor::anchor_of(const Var& weights, const Var& object_position) {
+  const int64_t N = weights.ndim() == 3 ? weights.size(2) - 1 : -1;
+  if (N < 1 || object_position.ndim() != 3 || object_position.size(0) != weights.size(0) ||
+      object_position.size(1) != N || object_position.size(2) != 3)
     throw Error("ObjectAnchor: object_position " + ag::shape_str(object_position.shape()) +
-                " must be [B, " + std::to_string(N) + ", 3]");
-  return ag::matmul(ag::slice(weights(queries, objects), 2, 0, N),
-                    object_position);  // "none" adds 0
+                " must be [B, N, 3] for weights " + ag::shape_str(weights.shape()) +
+                " [B, H, N + 1]");
+  return ag::matmul(ag::slice(weights, 2, 0, N), object_position);  // "none" adds 0
 }
 
 }  // namespace histpol::policy

@@ -27,6 +27,8 @@ class ObjectAnchor : public nn::Module {
   Var weights(const Var& queries, const Var& objects) const;
   // ... and the anchor itself, [B, H, 3], from object_position [B, N, 3].
   Var anchor(const Var& queries, const Var& objects, const Var& object_position) const;
+  // The anchor of given weights [B, H, N + 1] (from weights()).
+  static Var anchor_of(const Var& weights, const Var& object_position);
 
   nn::Linear query, key, none;
 

@@ -12,6 +12,7 @@
 #include "libcore/base/atomic_file.hpp"
 #include "libcore/base/error.hpp"
 #include "libcore/dataset/dataset.hpp"
+#include "libcore/policy/act_policy.hpp"
 #include "libcore/policy/bundle.hpp"
 #include "tests/trainers/train_fixture.hpp"
 #include "trainers/src/train.hpp"
@@ -176,6 +177,62 @@ TEST(Evaluate, DenoiseNeedsADiffusionPolicy) {
   o.denoise = true;
   const std::string e = evaluate_error(o);
   EXPECT_NE(e.find("--denoise probes a diffusion head, and 'hist-act' has none"), std::string::npos) << e;
+}
+
+TEST(Evaluate, AnchorsCountTheChoicesBehindAnAnchoredHistActsPredictions) {
+  // A tiny HistACT with object anchors (the dataset's one object: the end effector's point).
+  trainers::TrainOptions t;
+  t.dataset = test::tiny_dataset();
+  t.out = test::scratch_path("evaluate_anchored_run");
+  t.policy = "hist-act";
+  t.progress = false;
+  t.policy_overrides = test::tiny_policy();
+  t.policy_overrides["act_object_anchors"] = true;
+  t.train.steps = 6;
+  t.train.batch_size = 4;
+  t.train.threads = 1;
+  trainers::run_training(t);
+  const fs::path anchored = test::scratch_path("evaluate_anchored_bundle");
+  policy::export_bundle({t.out, anchored});
+
+  EvaluateOptions o = options();
+  o.bundle = anchored;
+  o.anchors_png = test::scratch_path("evaluate_anchors.png");
+  const EvaluateResult r = evaluate_offline(o);
+  ASSERT_EQ(r.anchors.choices.size(), 2u);  // the object, then none
+  // By hand: every sample's weights from the policy, counted as the probe counts them.
+  ByHand by_hand;
+  by_hand.b = policy::load_bundle(anchored);
+  const auto& act = dynamic_cast<const policy::ActPolicy&>(*by_hand.b.model);
+  const int H = by_hand.ds.horizon();
+  AnchorProbe want(by_hand.b.objects, H);
+  for (int64_t i = 0; i < by_hand.ds.size(dataset::Split::kVal); ++i) {
+    const dataset::Sample s = by_hand.sample(dataset::Split::kVal, i);
+    const policy::Batch batch = policy::collate({s}, by_hand.b.config, true);
+    const ag::Tensor w = act.anchor_weights(batch);
+    ASSERT_EQ(w.shape(), (ag::Shape{1, H, 2}));
+    std::vector<double> target(s.actions.begin(), s.actions.end());
+    for (int k = 0; k < H; ++k) by_hand.b.normalization.denormalize_action(target.data() + k * 10);
+    const float* p = batch.object_position.data<float>();
+    want.add(s.episode, s.frame, w.data<float>(), target.data(), {by_hand.b.normalization.denormalize_position({p[0], p[1], p[2]})});
+  }
+  const AnchorChoiceSummary w = want.summary();
+  EXPECT_EQ(r.anchors.total, r.samples * H);
+  EXPECT_EQ(r.anchors.steps, w.steps);
+  EXPECT_NEAR(r.anchors.agreement, w.agreement, 1e-12);
+  for (size_t d = 0; d < w.choices.size(); ++d) EXPECT_NEAR(r.anchors.weight_on_demonstrated[d], w.weight_on_demonstrated[d], 1e-5);
+  EXPECT_TRUE(fs::exists(o.anchors_png));
+  EXPECT_EQ(r.to_json().at("anchors").at("steps"), r.anchors.total);
+  EXPECT_TRUE(evaluate_offline(options()).to_json().at("anchors").is_null());
+
+  // A bundle without anchors, and a PNG in a directory that does not exist, are refused up front.
+  o.bundle = bundle();
+  std::string e = evaluate_error(o);
+  EXPECT_NE(e.find("--anchors probes HistACT's object anchors, and this 'hist-act' bundle has none"), std::string::npos) << e;
+  o.bundle = anchored;
+  o.anchors_png = test::scratch_path("no_such_dir") / "a.png";
+  e = evaluate_error(o);
+  EXPECT_NE(e.find("does not exist"), std::string::npos) << e;
 }
 
 TEST(Evaluate, RefusesADatasetNormalisedDifferently) {

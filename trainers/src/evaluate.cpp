@@ -11,6 +11,7 @@
 #include "libcore/base/progress.hpp"
 #include "libcore/dataset/dataset.hpp"
 #include "libcore/dataset/rotation6d.hpp"
+#include "libcore/policy/act_policy.hpp"
 #include "libcore/policy/bundle.hpp"
 
 namespace histpol::trainers {
@@ -83,7 +84,8 @@ nlohmann::json EvaluateResult::to_json() const {
           {"xyz_m_by_step", xyz_m_by_step},
           {"median_xyz_m", median_xyz_m},
           {"denoising", DenoisingProbe::to_json(denoising)},
-          {"grasp_targets", grasp_targets.to_json()}};
+          {"grasp_targets", grasp_targets.to_json()},
+          {"anchors", anchors.choices.empty() ? nlohmann::json() : anchors.to_json()}};
 }
 
 EvaluateResult evaluate_offline(const EvaluateOptions& o) {
@@ -129,6 +131,18 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
       throw Error("--denoise probes a diffusion head, and '" + r.policy + "' has none", ErrorContext{o.bundle.string(), {}, "--denoise", "use it with hist-dp, dp, hist-rise or rise bundles"});
     probe = std::make_unique<DenoisingProbe>(*diffusion, bundle.normalization);
   }
+  const policy::ActPolicy* anchored = nullptr;
+  std::unique_ptr<AnchorProbe> anchor_probe;
+  if (!o.anchors_png.empty()) {
+    anchored = dynamic_cast<const policy::ActPolicy*>(bundle.model.get());
+    if (!anchored || !anchored->anchor)
+      throw Error("--anchors probes HistACT's object anchors, and this '" + r.policy + "' bundle has none",
+                  ErrorContext{o.bundle.string(), {}, "--anchors", "use it with a hist-act bundle trained with policy.act_object_anchors true"});
+    const auto dir = o.anchors_png.parent_path();
+    if (!dir.empty() && !std::filesystem::is_directory(dir))
+      throw Error("the directory of the anchor strips does not exist", ErrorContext{o.anchors_png.string(), {}, "--anchors", "create " + dir.string() + " first"});
+    anchor_probe = std::make_unique<AnchorProbe>(bundle.objects, H);
+  }
   ProgressBar bar("evaluate " + r.policy, count, "samples", o.progress);
   std::vector<dataset::Sample> samples, partners;
   for (int64_t i = 0; i < count; ++i) {
@@ -141,6 +155,7 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
     policy::Batch batch = policy::collate(samples, bundle.config, true);
     const ag::Tensor pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));
     if (probe) probe->add(batch, policy::collate(partners, bundle.config, false), 1000003 * static_cast<uint64_t>(i));
+    const ag::Tensor anchor_weights = anchored ? anchored->anchor_weights(batch) : ag::Tensor();
     partners.clear();
     for (size_t s = 0; s < samples.size(); ++s) {
       seen[samples[s].episode] = true;
@@ -168,6 +183,15 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
       }
       sample_means.push_back(chunk_xyz / H);
       grasp_targets.add(samples[s].episode, samples[s].frame, is_start, pred_chunk.data(), target_chunk.data());
+      if (anchor_probe) {
+        const int N = bundle.config.num_objects;
+        std::vector<Eigen::Vector3d> objects_m;
+        for (int n = 0; n < N; ++n) {
+          const float* p = batch.object_position.data<float>() + (s * N + n) * 3;
+          objects_m.push_back(bundle.normalization.denormalize_position(Eigen::Vector3d(p[0], p[1], p[2])));
+        }
+        anchor_probe->add(samples[s].episode, samples[s].frame, anchor_weights.data<float>() + s * H * (N + 1), target_chunk.data(), objects_m);
+      }
     }
     bar.add(static_cast<int64_t>(samples.size()));
     samples.clear();
@@ -182,6 +206,10 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
   r.median_xyz_m = sample_means[sample_means.size() / 2];
   if (probe) r.denoising = probe->levels();
   r.grasp_targets = grasp_targets.summary();
+  if (anchor_probe) {
+    r.anchors = anchor_probe->summary();
+    anchor_probe->write_png(o.anchors_png);
+  }
   return r;
 }
 

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "trainers/src/anchor_probe.hpp"
 #include "trainers/src/denoising_probe.hpp"
 #include "trainers/src/grasp_targets.hpp"
 
@@ -32,6 +33,9 @@ struct EvaluateOptions {
   bool progress = true;
   // Diffusion policies: also run the denoising probe (denoising_probe.hpp) on every batch.
   bool denoise = false;
+  // Anchored HistACT (policy.act_object_anchors): also run the anchor probe (anchor_probe.hpp)
+  // and draw its choice strips to this PNG.
+  std::filesystem::path anchors_png;
 };
 
 struct ActionError {
@@ -53,6 +57,7 @@ struct EvaluateResult {
   double median_xyz_m = 0;             // median over samples of the chunk-mean position error
   std::vector<DenoiseLevel> denoising; // with EvaluateOptions::denoise
   GraspTargetSummary grasp_targets;    // the demonstrated closings, predicted 2..H-1 frames ahead
+  AnchorChoiceSummary anchors;         // with EvaluateOptions::anchors_png (choices empty otherwise)
 
   nlohmann::json to_json() const;
 };
