@@ -181,19 +181,7 @@ TEST(Evaluate, DenoiseNeedsADiffusionPolicy) {
 
 TEST(Evaluate, AnchorsCountTheChoicesBehindAnAnchoredHistActsPredictions) {
   // A tiny HistACT with object anchors (the dataset's one object: the end effector's point).
-  trainers::TrainOptions t;
-  t.dataset = test::tiny_dataset();
-  t.out = test::scratch_path("evaluate_anchored_run");
-  t.policy = "hist-act";
-  t.progress = false;
-  t.policy_overrides = test::tiny_policy();
-  t.policy_overrides["act_object_anchors"] = true;
-  t.train.steps = 6;
-  t.train.batch_size = 4;
-  t.train.threads = 1;
-  trainers::run_training(t);
-  const fs::path anchored = test::scratch_path("evaluate_anchored_bundle");
-  policy::export_bundle({t.out, anchored});
+  const fs::path anchored = test::train_and_export_tiny("evaluate_anchored", {{"act_object_anchors", true}}, 6).bundle;
 
   EvaluateOptions o = options();
   o.bundle = anchored;

@@ -245,20 +245,7 @@ TEST(BundlePolicy, LagFillOverrideHoldsTheMissingFrames) {
 // the same chunk in every trial, "sample" one draw per trial held over its queries; a bundle
 // without the latent refuses --act-latent.
 TEST(BundlePolicy, ActLatentIsZeroOrOneDrawPerTrial) {
-  trainers::TrainOptions o;
-  o.dataset = test::tiny_dataset();
-  o.out = test::scratch_path("cvae_run");
-  o.policy = "hist-act";
-  o.progress = false;
-  o.policy_overrides = test::tiny_policy();
-  o.policy_overrides["act_latent_dim"] = 4;
-  o.policy_overrides["act_cvae_layers"] = 1;
-  o.train.steps = 12;
-  o.train.batch_size = 4;
-  o.train.threads = 1;
-  trainers::run_training(o);
-  const fs::path bundle = test::scratch_path("cvae_bundle");
-  policy::export_bundle({o.out, bundle});
+  const fs::path bundle = test::train_and_export_tiny("cvae", {{"act_latent_dim", 4}, {"act_cvae_layers", 1}}).bundle;
   const auto ds = dataset::TrackDataset::open(test::tiny_dataset());
   const dataset::Sample s = ds.sample_at("ep_a", 12, 0);
   const auto query = [&](ChunkPolicy& p, uint64_t trial, int calls) {

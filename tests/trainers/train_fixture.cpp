@@ -38,22 +38,25 @@ const fs::path& tiny_dataset() {
   return dir;
 }
 
+TinyExport train_and_export_tiny(const std::string& name, const nlohmann::json& policy_extra, int steps) {
+  trainers::TrainOptions o;
+  o.dataset = tiny_dataset();
+  o.out = scratch_path(name + "_run");
+  o.policy = "hist-act";
+  o.progress = false;
+  o.policy_overrides = tiny_policy();
+  o.policy_overrides.merge_patch(policy_extra);
+  o.train.steps = steps;
+  o.train.batch_size = 4;
+  o.train.threads = 1;
+  trainers::run_training(o);
+  TinyExport out{o.out, scratch_path(name + "_bundle")};
+  policy::export_bundle({o.out, out.bundle});
+  return out;
+}
+
 const TinyExport& tiny_export() {
-  static const TinyExport e = [] {
-    trainers::TrainOptions o;
-    o.dataset = tiny_dataset();
-    o.out = scratch_path("export_run");
-    o.policy = "hist-act";
-    o.progress = false;
-    o.policy_overrides = tiny_policy();
-    o.train.steps = 12;
-    o.train.batch_size = 4;
-    o.train.threads = 1;
-    trainers::run_training(o);
-    TinyExport out{o.out, scratch_path("export_bundle")};
-    policy::export_bundle({o.out, out.bundle});
-    return out;
-  }();
+  static const TinyExport e = train_and_export_tiny("export");
   return e;
 }
 

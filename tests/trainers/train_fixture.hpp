@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
@@ -20,5 +21,8 @@ struct TinyExport {
   std::filesystem::path run, bundle;
 };
 const TinyExport& tiny_export();
+// A tiny HistACT (tiny_policy() with `policy_extra` merged in) trained `steps` steps on
+// tiny_dataset() and exported, to the scratch paths NAME_run and NAME_bundle.
+TinyExport train_and_export_tiny(const std::string& name, const nlohmann::json& policy_extra = nlohmann::json::object(), int steps = 12);
 
 }  // namespace histpol::test
