@@ -153,9 +153,17 @@ EvaluateResult evaluate_offline(const EvaluateOptions& o) {
     if (probe) partners.push_back(ds.sample(split, (index + available / 2) % available, unused, none));
     if (static_cast<int>(samples.size()) < o.batch_size && i + 1 < count) continue;
     policy::Batch batch = policy::collate(samples, bundle.config, true);
-    const ag::Tensor pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));
+    // An anchored policy's chunk and its choice of object come from the one forward pass that
+    // predict() runs (the same latent), so the probe adds no second pass.
+    ag::Tensor pred, anchor_weights;
+    if (anchored) {
+      ag::Var weights;
+      pred = anchored->forward(batch, anchored->inference_latent(batch), &weights).data();
+      anchor_weights = weights.data();
+    } else {
+      pred = bundle.model->predict(batch, 17 + static_cast<uint64_t>(i));
+    }
     if (probe) probe->add(batch, policy::collate(partners, bundle.config, false), 1000003 * static_cast<uint64_t>(i));
-    const ag::Tensor anchor_weights = anchored ? anchored->anchor_weights(batch) : ag::Tensor();
     partners.clear();
     for (size_t s = 0; s < samples.size(); ++s) {
       seen[samples[s].episode] = true;
