@@ -31,7 +31,9 @@
 #        only, so not with hist_dp in POLICIES). swap_hard's best
 #        50-demonstration run (DA 96.5 %): TASKS=swap_hard STEPS=16000 SE3=0.05 START=0.25 NO_IMAGE=1
 #        POINTS=10 SAMPLING=farthest ANCHORS=1 SHAPE=1 POLICIES="hist_act hist_act_nodrop"
-#        TRIALS=200. REGRASP (sim record
+#        TRIALS=200. add_salt's best (SR 97 %, DA 98.5 %) and three_scoop's (SR 66 %): TASKS=add_salt
+#        (or three_scoop) START=0.25 SE3=0.03 ANCHORS=1 SHAPE=1 POLICIES="hist_act_nodrop"
+#        TRIALS=100. REGRASP (sim record
 #        --regrasp-probability: the share of the expert's picks that first miss beside the object,
 #        then open and take it; default 0). SLIP (sim record --slip-probability: the share of
 #        closings that squeeze the object out of the fingers, which the expert then takes again;
