@@ -8,7 +8,8 @@
 # tracking -> print the comparison table (paper Table I layout). Plus ingest of the committed
 # real-format RISE sample.
 # The recipe (docs/results.md, "The main job"): 96x72 images, no random drop, batch 16, lr 5e-4,
-# 4-px image shifts, start_fraction 0.25, and for HistACT a 3 cm SE(3) shift; HistACT is deployed
+# 4-px image shifts, start_fraction 0.25, and for HistACT a 3 cm SE(3) shift, object anchors and
+# the object shape feature; HistACT is deployed
 # with the "hold" lag fill, which keeps the history's clock while the asynchronous tracker lags
 # (docs/policies.md, "Tracker lag").
 # Env: HISTPOL_OUT (out/main-job), HISTPOL_TASK (add_salt), HISTPOL_DEMOS (50),
@@ -42,7 +43,11 @@ echo "== 4. build the track dataset (cached observations, track histories, actio
 # also trains with the 3 cm SE(3) shift; ACT does not, since its image cannot move with the shift.
 echo '{"train": {"batch_size": 16, "lr": 5e-4, "image_shift_px": 4, "threads": 1, "start_fraction": 0.25}}' \
   > "$out/train_config_act.json"
-echo '{"train": {"batch_size": 16, "lr": 5e-4, "image_shift_px": 4, "threads": 1, "start_fraction": 0.25,
+# HistACT predicts its positions as offsets from an object it chooses and reads each object's
+# current shape (act_object_anchors, track.object_shape: histpol's additions to the paper's
+# HistACT, docs/policies.md; on add_salt's 100 held-out trials SR 84 -> 97 %).
+echo '{"policy": {"act_object_anchors": true, "track": {"object_shape": true}},
+  "train": {"batch_size": 16, "lr": 5e-4, "image_shift_px": 4, "threads": 1, "start_fraction": 0.25,
   "se3_augment": true, "se3_max_shift_m": 0.03, "se3_max_yaw_deg": 0}}' > "$out/train_config.json"
 echo "== 5. train HistACT (with point-track history) and ACT (without), one core each, $steps steps"
 "$histpol" train "$out/dataset" --policy act --no-drop --steps "$steps" --config "$out/train_config_act.json" \
@@ -62,7 +67,7 @@ echo "== 7. deploy both closed-loop on $trials unseen layouts (asynchronous trac
 "$histpol" deploy "$out/bundle_act" --robot "sim:$task" --trials "$trials" --tracking async --label ACT \
   --report "$out/report_act.json" --quiet
 "$histpol" deploy "$out/bundle_hist_act" --robot "sim:$task" --trials "$trials" --tracking async --lag-fill hold \
-  --label HistACT --report "$out/report_hist_act.json" --quiet
+  --label HistACT+anchors --report "$out/report_hist_act.json" --quiet
 echo "== 8. the committed real-format sample (RISE layout, real Kinect frame, real numpy pickles)"
 "$histpol" ingest sample_data/rise --out "$out/sample_store" --quiet
 "$histpol" validate "$out/sample_store" --quiet
